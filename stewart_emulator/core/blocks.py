@@ -1,0 +1,308 @@
+"""The effect-block protocol shared by the emulator, the fits, the diagnosis and the report.
+
+A model is an ordered chain of blocks, each applied per degree of freedom to the signal that
+flows from setpoint to measured output.  Every block
+
+* declares its parameters in ``PARAMS`` (name -> :class:`ParamSpec`), validated in one place;
+* has a frequency response (linear blocks) or a describing function (nonlinear blocks);
+* steps in time through a :class:`BlockState`, carrying position, velocity and acceleration so
+  that the emulated platform's rates come from filter states, never from differencing.
+
+Adding an effect = one module in :mod:`stewart_emulator.core.effects` + one registry line in
+:mod:`stewart_emulator.core.registry` + tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar, Mapping, Sequence
+
+import numpy as np
+from scipy import linalg, signal
+
+from stewart_emulator.core.dofs import DOFS, dof_indices
+from stewart_emulator.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Bounds and meaning of one block parameter (SI units).
+
+    ``lo``/``hi`` are inclusive unless ``lo_open``/``hi_open``; ``log`` marks parameters that a
+    fit should search on a logarithmic scale; ``guess`` is a neutral starting value for fits.
+    """
+
+    unit: str
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    log: bool = False
+    guess: float | None = None
+    integer: bool = False
+    doc: str = ""
+
+    def check(self, name: str, value: Any, effect: str) -> float:
+        """Return ``value`` as a float, or raise :class:`ConfigError` naming the bound broken."""
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise ConfigError(f"{effect}.{name} must be a number, got {value!r}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise ConfigError(f"{effect}.{name} must be finite, got {v}")
+        if self.integer and v != round(v):
+            raise ConfigError(f"{effect}.{name} must be a whole number, got {v}")
+        too_low = v <= self.lo if self.lo_open else v < self.lo
+        too_high = v >= self.hi if self.hi_open else v > self.hi
+        if too_low or too_high:
+            lo = ("(" if self.lo_open else "[") + f"{self.lo:g}"
+            hi = f"{self.hi:g}" + (")" if self.hi_open else "]")
+            raise ConfigError(f"{effect}.{name} = {v:g} {self.unit} is outside {lo}, {hi}")
+        return v
+
+
+class BlockState:
+    """Mutable per-run state of one block over its selected DOFs.
+
+    Subclasses implement :meth:`step`; arrays have shape ``(k,)`` for the block's ``k`` DOFs.
+    """
+
+    def step(
+        self, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance by one time step to the end of the step; inputs are values at the end."""
+        raise NotImplementedError
+
+    def output(self) -> np.ndarray:
+        """Current output position, shape ``(k,)``."""
+        raise NotImplementedError
+
+    def adopt(self, other: "BlockState") -> None:
+        """Take over the state of a same-kind block so that a parameter change has no jump."""
+
+
+class Block:
+    """Base class of all effect blocks. Instances are immutable; state lives in a BlockState."""
+
+    effect: ClassVar[str] = ""
+    linear: ClassVar[bool] = True
+    PARAMS: ClassVar[Mapping[str, ParamSpec]] = {}
+    DEFAULTS: ClassVar[Mapping[str, float]] = {}
+    summary: ClassVar[str] = ""
+
+    def __init__(self, dofs: Sequence[str] | None = None, **params: Any) -> None:
+        unknown = sorted(set(params) - set(self.PARAMS))
+        if unknown:
+            known = ", ".join(self.PARAMS) or "none"
+            raise ConfigError(
+                f"effect {self.effect!r} has no parameter {unknown[0]!r} (parameters: {known})"
+            )
+        values: dict[str, float] = {}
+        for name, spec in self.PARAMS.items():
+            if name in params:
+                values[name] = spec.check(name, params[name], self.effect)
+            elif name in self.DEFAULTS:
+                values[name] = float(self.DEFAULTS[name])
+            else:
+                raise ConfigError(f"effect {self.effect!r} needs parameter {name!r} ({spec.unit})")
+        self._params = values
+        self.dofs: tuple[str, ...] = tuple(dofs) if dofs is not None else DOFS
+        self.dof_idx: tuple[int, ...] = dof_indices(self.dofs)
+        self._validate()
+
+    # -- parameters -----------------------------------------------------------------------
+    def _validate(self) -> None:
+        """Cross-parameter checks; raise ConfigError."""
+
+    @property
+    def params(self) -> dict[str, float]:
+        """Parameter values (SI units), a fresh dict."""
+        return dict(self._params)
+
+    def __getattr__(self, name: str) -> float:
+        params = self.__dict__.get("_params")
+        if params is not None and name in params:
+            return params[name]
+        raise AttributeError(name)
+
+    def with_params(self, **changes: Any) -> "Block":
+        """A copy with some parameters changed (validated)."""
+        return type(self)(dofs=self.dofs, **{**self._params, **changes})
+
+    def with_dofs(self, dofs: Sequence[str] | None) -> "Block":
+        """A copy that applies to other DOFs."""
+        return type(self)(dofs=dofs, **self._params)
+
+    def to_dict(self) -> dict[str, Any]:
+        """YAML form: ``{"effect": ..., <params>, "dofs": [...]}`` (dofs only when not all)."""
+        d: dict[str, Any] = {"effect": self.effect}
+        for k, v in self._params.items():
+            d[k] = int(v) if self.PARAMS[k].integer else v
+        if self.dofs != DOFS:
+            d["dofs"] = list(self.dofs)
+        return d
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v:g}" for k, v in self._params.items())
+        dofs = "" if self.dofs == DOFS else f" on {'/'.join(self.dofs)}"
+        return f"{self.effect}({args}){dofs}"
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            type(other) is type(self)
+            and other._params == self._params  # type: ignore[attr-defined]
+            and other.dofs == self.dofs  # type: ignore[attr-defined]
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.effect, tuple(sorted(self._params.items())), self.dofs))
+
+    # -- behaviour ------------------------------------------------------------------------
+    @property
+    def delay_s(self) -> float:
+        """Pure transport delay of this block (s); only delay-like blocks are non-zero."""
+        return 0.0
+
+    def frequency_response(
+        self, freq_hz: np.ndarray, amplitude: float | np.ndarray | None = None,
+        dof: str | None = None,
+    ) -> np.ndarray:
+        """Complex response at ``freq_hz`` (shape kept).
+
+        Linear blocks ignore ``amplitude``.  Nonlinear blocks return their describing function
+        for a sinusoidal input of position amplitude ``amplitude`` (m or rad); with no amplitude
+        they return their small-signal response.  ``dof`` names the DOF asked about (only
+        coupled multi-DOF blocks such as ``full_dynamics`` depend on it).
+        """
+        raise NotImplementedError
+
+    def new_state(self, dt_s: float, pos0: np.ndarray) -> BlockState:
+        """A state at rest at output position ``pos0`` (shape ``(k,)``), stepping by ``dt_s``."""
+        raise NotImplementedError
+
+    def simulate(
+        self, dt_s: float, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Batch response to uniformly sampled inputs of shape ``(n, k)``; starts at rest at
+        the first sample.  The default loops over :meth:`BlockState.step`."""
+        st = self.new_state(dt_s, pos[0].copy())
+        out = [np.empty_like(pos) for _ in range(3)]
+        for i in range(pos.shape[0]):
+            p, v, a = st.step(pos[i], vel[i], acc[i])
+            out[0][i], out[1][i], out[2][i] = p, v, a
+        return out[0], out[1], out[2]
+
+
+# --- linear blocks -------------------------------------------------------------------------
+
+
+def foh_matrices(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, ...]:
+    """Exact discretisation for an input that is linear over each step (first-order hold).
+
+    For ``x' = A x + B u`` with ``u(t) = u0 + w t`` over ``[0, dt]``:
+    ``x(dt) = Phi x0 + G1 u0 + G2 w``.  Returns ``(Phi, G1, G2)``.
+    """
+    n = a.shape[0]
+    m = np.zeros((n + 2, n + 2))
+    m[:n, :n] = a
+    m[:n, n] = b
+    m[n, n + 1] = 1.0
+    e = linalg.expm(m * dt_s)
+    return e[:n, :n], e[:n, n], e[:n, n + 1]
+
+
+class LinearState(BlockState):
+    """State of a :class:`LinearBlock`: ``x`` of shape ``(n, k)`` plus the last input."""
+
+    def __init__(self, block: "LinearBlock", dt_s: float, pos0: np.ndarray) -> None:
+        self.block = block
+        self.dt_s = dt_s
+        a, b, c, d = block.state_space()
+        self.a, self.b, self.c, self.d = a, b, c, d
+        self.phi, self.g1, self.g2 = foh_matrices(a, b, dt_s)
+        self.ca, self.cb = c @ a, float(c @ b)
+        self.caa, self.cab = c @ a @ a, float(c @ a @ b)
+        k = pos0.shape[0]
+        self.u = pos0 / block.dc_gain() if block.dc_gain() != 0 else np.zeros(k)
+        self.x = np.outer(block.steady_state(), self.u)
+
+    def step(self, pos, vel, acc):
+        w = (pos - self.u) / self.dt_s
+        self.x = self.phi @ self.x + np.outer(self.g1, self.u) + np.outer(self.g2, w)
+        self.u = pos.copy()
+        x = self.x
+        y = self.c @ x + self.d * pos
+        v = self.ca @ x + self.cb * pos + self.d * vel
+        a = self.caa @ x + self.cab * pos + self.cb * vel + self.d * acc
+        return y, v, a
+
+    def output(self):
+        return self.c @ self.x + self.d * self.u
+
+    def adopt(self, other: BlockState) -> None:
+        if isinstance(other, LinearState) and other.x.shape == self.x.shape:
+            self.x = other.x.copy()
+            self.u = other.u.copy()
+
+
+class LinearBlock(Block):
+    """A linear time-invariant SISO block, applied identically to each selected DOF.
+
+    Subclasses give ``state_space()`` in physical coordinates (output, then its derivative where
+    the order is two) so that a parameter change keeps the output and its rate continuous, and
+    ``transfer(s)`` written directly from the effect's formula (tests compare the two).
+    """
+
+    linear = True
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """``(A (n,n), B (n,), C (n,), D)`` of the block."""
+        raise NotImplementedError
+
+    def transfer(self, s: np.ndarray) -> np.ndarray:
+        """Analytic transfer function at complex ``s`` (rad/s)."""
+        raise NotImplementedError
+
+    def frequency_response(self, freq_hz, amplitude=None, dof=None):
+        return self.transfer(2j * np.pi * np.asarray(freq_hz, dtype=float))
+
+    def dc_gain(self) -> float:
+        return float(np.real(self.transfer(np.array(0j))))
+
+    def steady_state(self) -> np.ndarray:
+        """State vector (n,) at rest for unit input."""
+        a, b, _, _ = self.state_space()
+        return -np.linalg.solve(a, b) if a.size else np.zeros(0)
+
+    def new_state(self, dt_s, pos0):
+        return LinearState(self, dt_s, np.asarray(pos0, dtype=float))
+
+    def simulate(self, dt_s, pos, vel, acc):
+        a, b, c, d = self.state_space()
+        if a.size == 0:
+            return d * pos, d * vel, d * acc
+        phi, g1, g2 = foh_matrices(a, b, dt_s)
+        # x_{k+1} = phi x_k + (g1 - g2/h) u_k + (g2/h) u_{k+1}.  With x~ = x - (g2/h) u the
+        # system is in standard form; it is run on u - u[0] from rest and the DC part added back.
+        g2h = g2 / dt_s
+        bt = (phi @ g2h + g1 - g2h)[:, None]
+        du = pos - pos[0]
+        rows = ((c, d), (c @ a, float(c @ b)), (c @ a @ a, float(c @ a @ b)))
+        out = []
+        for row, direct in rows:
+            num, den = signal.ss2tf(phi, bt, row[None, :], np.array([[row @ g2h + direct]]))
+            out.append(signal.lfilter(num[0], den, du, axis=0))
+        y, v, acc_out = out
+        y = y + self.dc_gain() * pos[0]
+        v = v + d * vel
+        acc_out = acc_out + float(c @ b) * vel + d * acc
+        return y, v, acc_out
+
+
+class DelayLike(Block):
+    """A block whose only behaviour is a pure delay; the chain pulls all delays to its input."""
+
+    linear = True
+
+    def frequency_response(self, freq_hz, amplitude=None, dof=None):
+        return np.exp(-2j * np.pi * np.asarray(freq_hz, dtype=float) * self.delay_s)
