@@ -1,0 +1,92 @@
+"""Attitude conventions: the one place where angles, quaternions and rotation matrices meet.
+
+The package follows REP-103 (x forward, y left, z up).  A pose's orientation is given by
+roll, pitch, yaw applied intrinsically Z-Y-X (yaw about z, then pitch about the new y, then
+roll about the new x): ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``, rotating platform-frame
+vectors into the neutral frame.  The paper uses aerospace axes (x forward, y right, z down);
+:func:`aerospace_to_rep103` converts a 6-DOF vector between the two, and is the only such
+conversion in the package.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRAVITY_M_S2 = 9.81
+
+#: Sign flips between aerospace (x fwd, y right, z down) and REP-103 (x fwd, y left, z up):
+#: rotation of pi about x maps y -> -y and z -> -z, so sway, heave, pitch and yaw flip sign.
+_AERO_SIGNS = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+
+
+def aerospace_to_rep103(x: np.ndarray) -> np.ndarray:
+    """Convert 6-DOF vectors (..., 6) from aerospace axes to REP-103 (its own inverse)."""
+    return np.asarray(x, dtype=float) * _AERO_SIGNS
+
+
+rep103_to_aerospace = aerospace_to_rep103
+
+
+def euler_to_quat(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Quaternions (..., 4) as ``x, y, z, w`` from Z-Y-X Euler angles (rad)."""
+    cr, sr = np.cos(np.asarray(roll) / 2), np.sin(np.asarray(roll) / 2)
+    cp, sp = np.cos(np.asarray(pitch) / 2), np.sin(np.asarray(pitch) / 2)
+    cy, sy = np.cos(np.asarray(yaw) / 2), np.sin(np.asarray(yaw) / 2)
+    return np.stack([
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    ], axis=-1)
+
+
+def quat_to_euler(q: np.ndarray) -> np.ndarray:
+    """Z-Y-X Euler angles (..., 3) ``roll, pitch, yaw`` (rad) from quaternions ``x, y, z, w``.
+
+    The quaternion is normalised first; pitch is clipped to +-pi/2 at the singularity.
+    """
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from quaternions ``x, y, z, w`` (normalised first)."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = (q[..., i] for i in range(4))
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=-2)
+
+
+def euler_to_matrix(rpy: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) ``Rz(yaw) Ry(pitch) Rx(roll)`` from angles (..., 3)."""
+    rpy = np.asarray(rpy, dtype=float)
+    return quat_to_matrix(euler_to_quat(rpy[..., 0], rpy[..., 1], rpy[..., 2]))
+
+
+def euler_rates_to_body(rpy: np.ndarray, rpy_dot: np.ndarray) -> np.ndarray:
+    """Body angular rates ``p, q, r`` (..., 3) from Euler angles and their rates (rad/s)."""
+    rpy, d = np.asarray(rpy, dtype=float), np.asarray(rpy_dot, dtype=float)
+    phi, th = rpy[..., 0], rpy[..., 1]
+    p = d[..., 0] - np.sin(th) * d[..., 2]
+    q = np.cos(phi) * d[..., 1] + np.sin(phi) * np.cos(th) * d[..., 2]
+    r = -np.sin(phi) * d[..., 1] + np.cos(phi) * np.cos(th) * d[..., 2]
+    return np.stack([p, q, r], axis=-1)
+
+
+def body_rates_to_euler(rpy: np.ndarray, pqr: np.ndarray) -> np.ndarray:
+    """Euler-angle rates (..., 3) from body rates ``p, q, r`` (inverse of the above)."""
+    rpy, w = np.asarray(rpy, dtype=float), np.asarray(pqr, dtype=float)
+    phi, th = rpy[..., 0], rpy[..., 1]
+    p, q, r = w[..., 0], w[..., 1], w[..., 2]
+    sphi, cphi, cth, tth = np.sin(phi), np.cos(phi), np.cos(th), np.tan(th)
+    return np.stack([p + (q * sphi + r * cphi) * tth, q * cphi - r * sphi,
+                     (q * sphi + r * cphi) / cth], axis=-1)
