@@ -1,0 +1,94 @@
+"""Backlash (mechanical play): the play operator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
+
+
+def play_step(y: float, x: float, half_width: float) -> float:
+    """One step of the play operator: ``y`` moves only when ``x`` leaves ``y +- half_width``."""
+    if x - y > half_width:
+        return x - half_width
+    if y - x > half_width:
+        return x + half_width
+    return y
+
+
+class BacklashState(BlockState):
+    """Output follows the input only after the play is taken up; rates are those of the
+    input while engaged, zero inside the gap."""
+
+    def __init__(self, half_width: float, pos0: np.ndarray) -> None:
+        self.half_width = half_width
+        self.y = np.asarray(pos0, dtype=float).copy()
+
+    def step(self, pos, vel, acc):
+        y_new = np.clip(self.y, pos - self.half_width, pos + self.half_width)
+        engaged = y_new != self.y
+        self.y = y_new
+        return self.y.copy(), np.where(engaged, vel, 0.0), np.where(engaged, acc, 0.0)
+
+    def output(self):
+        return self.y.copy()
+
+    def adopt(self, other):
+        if isinstance(other, BacklashState) and other.y.shape == self.y.shape:
+            self.y = other.y.copy()
+
+
+class Backlash(Block):
+    """Play of total width ``width`` (m or rad) between input and output.
+
+    Analytic describing function (Slotine & Li, 5.3) for ``A sin(wt)``, ``beta = width/(2A)``::
+
+        N = [pi/2 + asin(1 - 2 beta) + 2 (1 - 2 beta) sqrt(beta (1 - beta))] / pi
+            - j 4 beta (1 - beta) / pi          (0 for A <= width / 2)
+
+    It depends on the amplitude only, not on frequency.
+    """
+
+    effect = "backlash"
+    linear = False
+    summary = "backlash / mechanical play"
+    PARAMS = {"width": ParamSpec("m or rad", lo=0.0, hi=1.0, guess=0.002,
+                                 doc="total width of the play")}
+
+    def new_state(self, dt_s, pos0):
+        return BacklashState(0.5 * self.width, np.asarray(pos0, dtype=float))
+
+    def simulate(self, dt_s, pos, vel, acc):
+        y = np.empty_like(pos, dtype=float)
+        engaged = np.zeros(pos.shape, dtype=bool)
+        h = 0.5 * self.width
+        for j in range(pos.shape[1]):
+            yk, out, eng = float(pos[0, j]), [], []
+            for x in pos[:, j].tolist():
+                y_new = play_step(yk, x, h)
+                eng.append(y_new != yk)
+                yk = y_new
+                out.append(yk)
+            y[:, j], engaged[:, j] = out, eng
+        return y, np.where(engaged, vel, 0.0), np.where(engaged, acc, 0.0)
+
+    def frequency_response(self, freq_hz, amplitude=None, dof=None):
+        f = np.asarray(freq_hz, dtype=float)
+        if amplitude is None:
+            return np.ones(f.shape, dtype=complex)
+        amp = np.broadcast_to(np.asarray(amplitude, dtype=float), f.shape)
+        return np.vectorize(lambda a: backlash_df(a, self.width), otypes=[complex])(amp)
+
+
+def backlash_df(amplitude: float, width: float) -> complex:
+    """Analytic describing function of a play of total ``width`` at input ``amplitude``."""
+    if width <= 0:
+        return 1.0 + 0j
+    beta = 0.5 * width / amplitude if amplitude > 0 else math.inf
+    if beta >= 1.0:
+        return 0j
+    re = (math.pi / 2 + math.asin(1 - 2 * beta)
+          + 2 * (1 - 2 * beta) * math.sqrt(beta * (1 - beta))) / math.pi
+    return complex(re, -4 * beta * (1 - beta) / math.pi)

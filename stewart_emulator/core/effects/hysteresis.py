@@ -1,0 +1,98 @@
+"""Rate-independent hysteresis (Dahl-type): a smooth loop of fixed width around the input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
+
+#: Input travel over which the loop state ``s`` turns over, as a fraction of ``width``.
+TRANSITION_FRACTION = 0.05
+
+
+def dahl_step(s: float, dx: float, transition: float) -> float:
+    """Advance the loop state ``s`` in [-1, 1] by an input increment ``dx`` (exact solution of
+    ``ds/dx = (sign(dx) - s) / transition`` over the increment)."""
+    if dx == 0.0:
+        return s
+    target = 1.0 if dx > 0 else -1.0
+    return target + (s - target) * math.exp(-abs(dx) / transition)
+
+
+class HysteresisState(BlockState):
+    """State ``s`` per DOF; output ``x - (width/2) s``."""
+
+    def __init__(self, width: float, pos0: np.ndarray) -> None:
+        self.half_width = 0.5 * width
+        self.transition = max(TRANSITION_FRACTION * width, 1e-12)
+        self.x = np.asarray(pos0, dtype=float).copy()
+        self.s = np.zeros_like(self.x)
+
+    def step(self, pos, vel, acc):
+        dx = pos - self.x
+        target = np.sign(dx)
+        decay = np.exp(-np.abs(dx) / self.transition)
+        self.s = np.where(dx == 0, self.s, target + (self.s - target) * decay)
+        self.x = pos.copy()
+        return self.output(), vel.copy(), acc.copy()
+
+    def output(self):
+        return self.x - self.half_width * self.s
+
+    def adopt(self, other):
+        if isinstance(other, HysteresisState) and other.s.shape == self.s.shape:
+            self.x, self.s = other.x.copy(), other.s.copy()
+
+
+class Hysteresis(Block):
+    """``y = x - (width/2) s`` with a Dahl loop state ``s`` that turns to ``sign(dx)`` within a
+    short input travel (``TRANSITION_FRACTION * width``): the output lags the input by half the
+    loop width on every stroke, at any speed.  Unlike backlash the output never stops.
+
+    Analytic describing function for ``A sin(wt)`` in the sharp-loop limit (``s = sign(dx)``)::
+
+        N = 1 - j 2 width / (pi A)
+
+    a phase lag and a gain slightly above one that shrink as ``1/A``; the numerical fallback
+    (:func:`~stewart_emulator.core.effects.numeric_df.numeric_df`) covers small amplitudes.
+    Rates pass through unchanged (the loop adds a small position offset, not a new rate).
+    """
+
+    effect = "hysteresis"
+    linear = False
+    summary = "rate-independent hysteresis loop (Dahl type)"
+    PARAMS = {"width": ParamSpec("m or rad", lo=0.0, hi=1.0, guess=0.002,
+                                 doc="loop width at large amplitude")}
+
+    def new_state(self, dt_s, pos0):
+        return HysteresisState(self.width, np.asarray(pos0, dtype=float))
+
+    def simulate(self, dt_s, pos, vel, acc):
+        y = np.empty_like(pos, dtype=float)
+        h = 0.5 * self.width
+        tr = max(TRANSITION_FRACTION * self.width, 1e-12)
+        for j in range(pos.shape[1]):
+            col = pos[:, j].tolist()
+            xk, s, out = col[0], 0.0, []
+            for x in col:
+                s = dahl_step(s, x - xk, tr)
+                xk = x
+                out.append(x - h * s)
+            y[:, j] = out
+        return y, vel.copy(), acc.copy()
+
+    def frequency_response(self, freq_hz, amplitude=None, dof=None):
+        f = np.asarray(freq_hz, dtype=float)
+        if amplitude is None:
+            return np.ones(f.shape, dtype=complex)
+        amp = np.broadcast_to(np.asarray(amplitude, dtype=float), f.shape)
+        return np.vectorize(lambda a: hysteresis_df(a, self.width), otypes=[complex])(amp)
+
+
+def hysteresis_df(amplitude: float, width: float) -> complex:
+    """Sharp-loop describing function ``1 - j 2 width / (pi A)`` (amplitude ``A`` > 0)."""
+    if amplitude <= 0:
+        return 1.0 + 0j
+    return complex(1.0, -2.0 * width / (math.pi * amplitude))
