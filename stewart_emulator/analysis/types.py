@@ -25,6 +25,14 @@ class DescribingFunction:
     nonexcited_power : power at non-excited lines up to the highest excited line's harmonics.
     domain : derivative domain of the ratio ("position", "velocity", "acceleration").
     period_s : length of one period of the test signal (s).
+    extra : method details (see :func:`stewart_emulator.analysis.describing.
+        estimate_describing_function`).
+    gain_se : (m,) standard error of the gain (same unit as the gain), or None.
+    phase_se_deg : (m,) standard error of the phase (deg), or None.
+    ci_dof : degrees of freedom of the Student t behind the intervals (inf: normal).
+    response_se_floor : (m,) standard error of |response| implied by the output noise at the
+        neighbouring non-excited lines (independent of the period-to-period scatter), or None.
+    confidence : level of the intervals (0.95).
     """
 
     dof: str
@@ -39,6 +47,12 @@ class DescribingFunction:
     domain: str = "position"
     period_s: float = 0.0
     extra: dict = field(default_factory=dict)
+    gain_se: np.ndarray | None = None
+    phase_se_deg: np.ndarray | None = None
+    ci_dof: float = float("inf")
+    nonexcited_power: float = 0.0
+    response_se_floor: np.ndarray | None = None
+    confidence: float = 0.95
 
     @property
     def gain(self) -> np.ndarray:

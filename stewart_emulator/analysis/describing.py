@@ -1,0 +1,649 @@
+"""Describing functions of periodic (multisine) test signals, with honest uncertainty.
+
+Public API (stable; other analysis modules build on it)
+-------------------------------------------------------
+``estimate_describing_function(inp, out, dof, input_domain="position",
+output_domain="position", *, domain=None, excitation=None, period_s=None, skip_periods=0,
+min_line_db=20.0, confidence=0.95) -> DescribingFunction``
+    Output over input at the excited lines.  ``inp`` and ``out`` are ``(t_s, x)`` pairs (or
+    single-column :class:`~stewart_emulator.core.series.TimeSeries`) with their *own* stamps
+    and rates; jitter is fine.  Nothing about the test signal needs to be known.
+
+``find_excitation(t_s, x, *, period_s=None, ...) -> Excitation``
+    Period (from the input spectrum), excited lines (bins well above the input's noise floor)
+    and the whole periods of the steady part (fade-in/out skipped).
+
+``find_period(t_s, x) -> float``
+    The input's period (s) from its spectral lines, refined by the phase drift across periods.
+
+``line_coefficients(t_s, x, freq_hz, t0_s, period_s, n_periods) -> (p, m) complex``
+    Least-squares sinusoid fit per whole period (any stamps): ``x ~ Re(c e^{j w (t - t_p)})``.
+
+Domain helpers (what the CLI and the analyser node use)
+    ``dof_signal(series, dof) -> (t_s, x, domain)`` picks the right conversion from the field
+    names: pose (position), IMU (translations: specific force rotated to the neutral frame less
+    gravity = acceleration; rotations: body rates turned into Euler-angle rates = velocity),
+    twist (velocity), accel (acceleration).  ``imu_linear_accel_m_s2``,
+    ``imu_euler_rates_rad_s`` do the IMU conversions explicitly.
+    ``domain_order(domain)`` -> 0, 1, 2; ``to_domain(c, freq_hz, src, dst)`` converts complex
+    line amplitudes analytically by ``(j w)^n``.
+
+``describing_function_to_json(df) -> dict``
+    The ``lines`` / ``noise_ratio`` part of ``analyse --json`` (INTERFACE.md).
+
+Method
+------
+1. Period: peaks of the input spectrum (Hann window, weighted to the acceleration domain, where
+   the test signals are flat), their common fundamental, refined from the phase drift of the
+   strongest line over the record.
+2. Steady part: a moving variance over one period is constant wherever the input is periodic;
+   the longest run within ``steady_tol`` of its maximum holds the whole periods used.
+3. Lines: harmonics of the period whose input power (mean over the periods) is
+   ``min_line_db`` above the median of all harmonics (the input's noise floor).
+4. Per period and per signal, a least-squares fit of DC, a trend and the lines at the signal's
+   own stamps; ``H = mean(Y) / mean(U)`` converted to one derivative domain per line.
+5. Uncertainty: the per-period ratios ``H_p`` split into the components along ``H`` (gain) and
+   across it (phase); Student t over periods (``p - 1`` degrees of freedom) gives the 95%
+   intervals.  With one period only, the output noise at the neighbouring non-excited
+   harmonics gives them instead.  Low SNR gives wide intervals (phase up to +-180 deg).
+6. Noise: output power at non-excited harmonics up to three times the highest line (in the
+   acceleration domain) over the total gives the AGARD-AR-144 noise ratio; per line, the
+   neighbouring non-excited power gives the coherence ``S / (S + N)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import signal as sps
+from scipy import stats
+
+from stewart_emulator.analysis.types import DescribingFunction
+from stewart_emulator.core.dofs import DOFS, ROTATIONS, dof_index, is_rotation
+from stewart_emulator.core.frames import (GRAVITY_M_S2, body_rates_to_euler, quat_to_euler,
+                                          quat_to_matrix)
+from stewart_emulator.errors import AnalysisError
+
+DOMAINS: tuple[str, ...] = ("position", "velocity", "acceleration")
+#: Highest harmonic of the top line included in the noise-ratio band.
+NOISE_BAND_HARMONICS = 3
+#: Non-excited neighbours per side used for a line's noise floor.
+FLOOR_NEIGHBOURS = 4
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """What the input reveals about the test signal.
+
+    Attributes
+    ----------
+    period_s : period of the test signal (s).
+    harmonic : (m,) int harmonic numbers of the excited lines (``freq = k / period``).
+    t0_s : start of the first whole period used (s, on the input's clock).
+    n_periods : number of whole periods used.
+    line_db : (m,) input power of each line over the input noise floor (dB).
+    """
+
+    period_s: float
+    harmonic: np.ndarray
+    t0_s: float
+    n_periods: int
+    line_db: np.ndarray
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        return self.harmonic / self.period_s
+
+    @property
+    def t1_s(self) -> float:
+        """End of the last whole period used (s)."""
+        return self.t0_s + self.n_periods * self.period_s
+
+
+# --- domains ---------------------------------------------------------------------------------
+
+
+def domain_order(domain: str) -> int:
+    """Derivative order of a domain: position 0, velocity 1, acceleration 2."""
+    try:
+        return DOMAINS.index(domain)
+    except ValueError:
+        raise AnalysisError(f"unknown domain {domain!r}; expected one of "
+                            f"{', '.join(DOMAINS)}") from None
+
+
+def to_domain(c: np.ndarray, freq_hz: np.ndarray, src: str, dst: str) -> np.ndarray:
+    """Complex line amplitudes ``c`` at ``freq_hz`` converted from ``src`` to ``dst`` domain
+    analytically (multiplied by ``(j w)^(n_dst - n_src)``)."""
+    n = domain_order(dst) - domain_order(src)
+    return np.asarray(c) * (2j * np.pi * np.asarray(freq_hz, dtype=float)) ** n
+
+
+def _as_pair(sig: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_s, x)`` from a pair or a one-column TimeSeries; checks shapes and order."""
+    if hasattr(sig, "t_s") and hasattr(sig, "values"):
+        vals = np.asarray(sig.values, dtype=float)
+        if vals.ndim == 2 and vals.shape[1] != 1:
+            raise AnalysisError(f"{name}: pass one column (t_s, x), not {vals.shape[1]} fields")
+        t, x = np.asarray(sig.t_s, dtype=float), vals.reshape(-1)
+    else:
+        t, x = (np.asarray(a, dtype=float) for a in sig)
+    if t.ndim != 1 or x.shape != t.shape:
+        raise AnalysisError(f"{name}: stamps {t.shape} and values {x.shape} do not match")
+    if t.shape[0] < 16:
+        raise AnalysisError(f"{name}: only {t.shape[0]} samples")
+    if np.any(np.diff(t) <= 0):
+        order = np.argsort(t, kind="stable")
+        t, x = t[order], x[order]
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        t, x = t[keep], x[keep]
+    if not np.all(np.isfinite(x)):
+        raise AnalysisError(f"{name}: values are not all finite")
+    return t, x
+
+
+def imu_linear_accel_m_s2(series) -> np.ndarray:
+    """Linear acceleration (n, 3) of the IMU in the neutral frame (m/s^2).
+
+    The specific force (``accel_*_m_s2``, +9.81 on z at rest) is rotated by the IMU attitude
+    (``qx, qy, qz, qw``, body to neutral frame) and gravity is removed: ``a = R f - g e_z``.
+    """
+    f = np.stack([series.column(c) for c in ("accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2")],
+                 axis=1)
+    q = np.stack([series.column(c) for c in ("qx", "qy", "qz", "qw")], axis=1)
+    bad = np.linalg.norm(q, axis=1) < 1e-9
+    q[bad] = (0.0, 0.0, 0.0, 1.0)
+    a = np.einsum("nij,nj->ni", quat_to_matrix(q), f)
+    a[:, 2] -= GRAVITY_M_S2
+    return a
+
+
+def imu_euler_rates_rad_s(series) -> np.ndarray:
+    """Euler-angle rates (n, 3) ``roll, pitch, yaw`` (rad/s) from the IMU body rates.
+
+    The setpoint is in Z-Y-X Euler angles, the IMU measures body rates ``p, q, r``; the two
+    differ at non-zero roll/pitch, so they are converted with the IMU's own attitude
+    (:func:`~stewart_emulator.core.frames.body_rates_to_euler`).
+    """
+    w = np.stack([series.column(c) for c in ("rate_x_rad_s", "rate_y_rad_s", "rate_z_rad_s")],
+                 axis=1)
+    q = np.stack([series.column(c) for c in ("qx", "qy", "qz", "qw")], axis=1)
+    bad = np.linalg.norm(q, axis=1) < 1e-9
+    q[bad] = (0.0, 0.0, 0.0, 1.0)
+    return body_rates_to_euler(quat_to_euler(q), w)
+
+
+_TWIST = ("vx_m_s", "vy_m_s", "vz_m_s", "p_rad_s", "q_rad_s", "r_rad_s")
+_ACCEL = ("ax_m_s2", "ay_m_s2", "az_m_s2", "dp_rad_s2", "dq_rad_s2", "dr_rad_s2")
+
+
+def dof_signal(series, dof: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """One DOF of a recorded series as ``(t_s, x, domain)``, chosen by the series' fields.
+
+    Pose fields (``surge`` ... ``yaw``) -> position.  IMU fields -> acceleration (translations,
+    gravity removed in the neutral frame) or Euler-angle rate (rotations, velocity domain).
+    Twist -> velocity and Accel -> acceleration; their angular parts are body rates, taken as
+    Euler-angle rates (equal at small angles; the twist/accel messages carry no attitude).
+    Raises :class:`AnalysisError` when the fields fit none of these.
+    """
+    j = dof_index(dof)
+    fields = tuple(series.fields)
+    t = np.asarray(series.t_s, dtype=float)
+    if dof in fields:
+        return t, series.column(dof), "position"
+    if "accel_x_m_s2" in fields:
+        if is_rotation(dof):
+            return t, imu_euler_rates_rad_s(series)[:, j - 3], "velocity"
+        return t, imu_linear_accel_m_s2(series)[:, j], "acceleration"
+    if _TWIST[j] in fields:
+        return t, series.column(_TWIST[j]), "velocity"
+    if _ACCEL[j] in fields:
+        return t, series.column(_ACCEL[j]), "acceleration"
+    raise AnalysisError(f"{getattr(series, 'topic', '') or 'series'} has no field for {dof} "
+                        f"(fields: {', '.join(fields)})")
+
+
+# --- period and lines ------------------------------------------------------------------------
+
+
+def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Resample onto a uniform grid at the median step (linear interpolation)."""
+    dt = float(np.median(np.diff(t)))
+    n = int(math.floor((t[-1] - t[0]) / dt)) + 1
+    tu = t[0] + dt * np.arange(n)
+    return tu, np.interp(tu, t, x), dt
+
+
+def _spectral_peaks(x: np.ndarray, dt: float, n_deriv: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies (Hz) and powers of the clear peaks of ``x`` (weighted to acceleration)."""
+    n = x.shape[0]
+    xw = sps.detrend(x) * np.hanning(n)
+    spec = np.abs(np.fft.rfft(xw)) ** 2
+    f = np.fft.rfftfreq(n, dt)
+    spec = spec * (2 * np.pi * np.maximum(f, f[1])) ** (2 * (2 - n_deriv))
+    spec[0] = 0.0
+    floor = float(np.median(spec[1:]))
+    thr = max(floor * 1e3, spec.max() * 1e-5)
+    idx, _ = sps.find_peaks(spec, height=thr)
+    # A Hann sidelobe sits >= 31 dB under its main lobe within a few bins: drop such peaks.
+    keep = [i for i in idx
+            if spec[i] * 10 ** 2.5 >= spec[max(i - 8, 0):i + 9].max()]
+    idx = np.asarray(keep, dtype=int)
+    idx = idx[(idx > 0) & (idx < spec.shape[0] - 1)]
+    if idx.size == 0:
+        raise AnalysisError("the input shows no spectral lines: is it a periodic test signal?")
+    ly = np.log(np.stack([spec[idx - 1], spec[idx], spec[idx + 1]], axis=1) + 1e-300)
+    denom = ly[:, 0] - 2 * ly[:, 1] + ly[:, 2]
+    shift = np.where(denom < 0, 0.5 * (ly[:, 0] - ly[:, 2]) / np.where(denom < 0, denom, 1), 0)
+    return (idx + np.clip(shift, -0.5, 0.5)) / (n * dt), spec[idx]
+
+
+def _fundamental(freqs: np.ndarray, powers: np.ndarray, resolution_hz: float) -> float:
+    """The largest f0 of which every strong peak is a whole multiple (Hz).
+
+    Candidates are the strongest (best located) peak divided by 1, 2, 3, ...; a peak may miss
+    its multiple by 0.4 frequency bins (a weak low line with few cycles is poorly located).
+    """
+    strong = powers >= powers.max() * 1e-4
+    fs, ps = freqs[strong], powers[strong]
+    base = float(fs[np.argmax(ps)])
+    for m in range(1, 400):
+        f0 = base / m
+        if f0 < 1.5 * resolution_hz:
+            break
+        fitted = _fit_comb(fs, f0, 0.4 * resolution_hz)
+        if fitted is not None:
+            return fitted
+    raise AnalysisError("the input's spectral lines share no common period within the record: "
+                        "it needs at least two whole periods of a periodic signal")
+
+
+def _fit_comb(fs: np.ndarray, f0: float, tol_hz: float) -> float | None:
+    """``f0`` refitted to the peaks ``fs`` if each lies on one of its multiples, else None."""
+    for _ in range(3):
+        n = np.round(fs / f0)
+        if np.any(n < 1) or np.any(np.abs(fs - n * f0) > tol_hz):
+            return None
+        f0 = float(np.sum(n * fs) / np.sum(n * n))
+    return f0
+
+
+def find_period(t_s: np.ndarray, x: np.ndarray, input_domain: str = "position") -> float:
+    """Period (s) of a periodic test signal from its own spectrum, no prior knowledge.
+
+    Needs at least two whole periods.  Raises :class:`AnalysisError` when the input is not
+    periodic.
+    """
+    t, x = _as_pair((t_s, x), "input")
+    tu, xu, dt = _uniform(t, x)
+    freqs, powers = _spectral_peaks(xu, dt, domain_order(input_domain))
+    f0 = _fundamental(freqs, powers, 1.0 / (xu.shape[0] * dt))
+    period = 1.0 / f0
+    if (tu[-1] - tu[0]) < 2 * period * 0.999:
+        raise AnalysisError(f"the record ({tu[-1] - tu[0]:.1f} s) holds less than two periods "
+                            f"of {period:.2f} s")
+    k_ref = int(round(freqs[np.argmax(powers)] / f0))
+    for _ in range(2):
+        t0, n_per = _steady_window(t, x, period, 0.02)
+        period = _refine_period(t, x, period, k_ref, t0, n_per)
+    return period
+
+
+def _refine_period(t: np.ndarray, x: np.ndarray, period: float, k: int, t0: float,
+                   n_per: int) -> float:
+    """Refine the period from the phase drift of harmonic ``k`` over the steady periods
+    (median of the phase steps between consecutive periods)."""
+    if n_per < 2:
+        return period
+    c = line_coefficients(t, x, np.array([k / period]), t0, period, n_per)[:, 0]
+    c = c[np.isfinite(c)]
+    if c.size < 2:
+        return period
+    step = float(np.median(np.angle(c[1:] * np.conj(c[:-1]))))  # rad per period
+    return k / (k / period + step / (2 * np.pi * period))
+
+
+def _steady_window(t: np.ndarray, x: np.ndarray, period: float,
+                   tol: float) -> tuple[float, int]:
+    """Start (s) and count of the whole periods in the longest steady run of the input.
+
+    The variance over a moving one-period window is constant where the input is periodic.
+    A first pass keeps windows within ``tol`` of the largest; the tolerance then shrinks to ten
+    times the scatter of that plateau (noise-free inputs: fades are excluded completely).
+    """
+    tu, xu, dt = _uniform(t, x)
+    L = max(int(round(period / dt)), 2)
+    if xu.shape[0] < L + 1:
+        raise AnalysisError("the record is shorter than one period")
+    xc = xu - xu.mean()
+    c1 = np.concatenate([[0.0], np.cumsum(xc)])
+    c2 = np.concatenate([[0.0], np.cumsum(xc * xc)])
+    mean = (c1[L:] - c1[:-L]) / L
+    var = (c2[L:] - c2[:-L]) / L - mean ** 2
+    k_a, k_b = _longest_run(var >= (1.0 - tol) * var.max())
+    ref = float(np.median(var[k_a:k_b + 1]))
+    scatter = float(np.median(np.abs(var[k_a:k_b + 1] - ref))) / max(ref, 1e-300)
+    tol_eff = min(tol, max(1e-9, 10.0 * scatter))
+    k_a, k_b = _longest_run(np.abs(var - ref) <= tol_eff * ref)
+    n_per = int(math.floor((k_b - k_a) * dt / period + 1e-9)) + 1
+    slack = (k_b - k_a) * dt - (n_per - 1) * period
+    return float(tu[k_a] + 0.5 * max(slack, 0.0)), n_per
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """First and last index of the longest run of True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    i = int(np.argmax(ends - starts))
+    return int(starts[i]), int(ends[i])
+
+
+def _harmonic_spectrum(t: np.ndarray, x: np.ndarray, t0: float, period: float,
+                       n_per: int) -> np.ndarray:
+    """Complex amplitudes (p, M//2) of harmonics 0..M//2-1 per period (uniform resampling)."""
+    dt = float(np.median(np.diff(t)))
+    M = max(int(round(period / dt)), 4)
+    grid = t0 + period * (np.arange(n_per * M) / M)
+    xs = np.interp(grid, t, x).reshape(n_per, M)
+    return 2.0 * np.fft.rfft(xs, axis=1)[:, : M // 2] / M
+
+
+def find_excitation(t_s: np.ndarray, x: np.ndarray, input_domain: str = "position", *,
+                    period_s: float | None = None, min_line_db: float = 20.0,
+                    steady_tol: float = 0.02, skip_periods: int = 0,
+                    max_freq_hz: float | None = None) -> Excitation:
+    """Period, excited lines and steady whole periods of a test input.
+
+    Parameters
+    ----------
+    t_s, x : input stamps (s) and values (any rate, jitter allowed).
+    input_domain : derivative domain of ``x``.
+    period_s : known period (s); found from the spectrum when None.
+    min_line_db : a harmonic is excited when its power is this far above the input noise floor
+        (the median power of all harmonics).
+    steady_tol : relative drop of the one-period moving variance tolerated in the steady part.
+    skip_periods : whole periods to drop at the start of the steady part (system transient).
+    max_freq_hz : ignore lines above this (e.g. the output's Nyquist frequency).
+
+    Raises
+    ------
+    AnalysisError : no period, no lines, or fewer than one whole period.
+    """
+    t, x = _as_pair((t_s, x), "input")
+    period = float(period_s) if period_s else find_period(t, x, input_domain)
+    t0, n_per = _steady_window(t, x, period, steady_tol)
+    if skip_periods:
+        t0, n_per = t0 + skip_periods * period, n_per - skip_periods
+    if n_per < 1:
+        raise AnalysisError(f"no whole steady period of {period:.2f} s left in the input")
+    spec = _harmonic_spectrum(t, x, t0, period, n_per)
+    k_all = np.arange(spec.shape[1])
+    # Weighted to the acceleration domain, where the test signals are flat.
+    power = np.mean(np.abs(spec) ** 2, axis=0) * (
+        2 * np.pi * k_all / period) ** (2 * (2 - domain_order(input_domain)))
+    power[0] = 0.0
+    floor = float(np.median(power[1:])) if power.shape[0] > 2 else 0.0
+    thr = max(floor * 10 ** (min_line_db / 10), power.max() * 1e-10)
+    k = np.flatnonzero(power > thr)
+    k = k[k >= 1]
+    if max_freq_hz is not None:
+        k = k[k / period <= max_freq_hz]
+    if k.size == 0:
+        raise AnalysisError("no excited line stands out of the input's noise floor")
+    line_db = 10 * np.log10(power[k] / max(floor, power.max() * 1e-30))
+    return Excitation(period, k.astype(int), t0, n_per, line_db)
+
+
+# --- line estimates --------------------------------------------------------------------------
+
+
+def line_coefficients(t_s: np.ndarray, x: np.ndarray, freq_hz: np.ndarray, t0_s: float,
+                      period_s: float, n_periods: int) -> np.ndarray:
+    """Least-squares complex amplitudes (p, m) of the lines in each whole period.
+
+    Per period ``[t_p, t_p + T)`` with ``t_p = t0 + p T``, fits
+    ``x ~ a0 + a1 (t - t_p) + sum_i Re(c_i exp(j w_i (t - t_p)))`` at the samples' own stamps.
+    Periods with too few samples give NaN.
+    """
+    w = 2 * np.pi * np.asarray(freq_hz, dtype=float)
+    m = w.shape[0]
+    out = np.full((n_periods, m), np.nan + 0j)
+    edges = np.searchsorted(t_s, t0_s + period_s * np.arange(n_periods + 1))
+    for p in range(n_periods):
+        sl = slice(edges[p], edges[p + 1])
+        tau = t_s[sl] - (t0_s + p * period_s)
+        if tau.shape[0] < 2 * m + 4:
+            continue
+        ph = np.outer(tau, w)
+        a = np.hstack([np.ones((tau.shape[0], 1)), (tau - 0.5 * period_s)[:, None],
+                       np.cos(ph), np.sin(ph)])
+        coef = np.linalg.lstsq(a, x[sl], rcond=None)[0]
+        out[p] = coef[2:2 + m] - 1j * coef[2 + m:]
+    return out
+
+
+def _covered(t_out: np.ndarray, exc: Excitation) -> tuple[float, int]:
+    """Shrink the input's whole periods to those the output's stamps cover."""
+    t0, n = exc.t0_s, exc.n_periods
+    while n > 0 and t0 < t_out[0]:
+        t0, n = t0 + exc.period_s, n - 1
+    while n > 0 and t0 + n * exc.period_s > t_out[-1]:
+        n -= 1
+    if n < 1:
+        raise AnalysisError("the output does not cover one whole period of the input")
+    return t0, n
+
+
+def _quantile(confidence: float, dof: float) -> float:
+    return float(stats.t.ppf(0.5 + confidence / 2, dof)) if math.isfinite(dof) else float(
+        stats.norm.ppf(0.5 + confidence / 2))
+
+
+@dataclass(frozen=True)
+class _Noise:
+    """Output noise seen at the non-excited harmonics."""
+
+    floor: np.ndarray        # (m,) per-period noise power at each line (output domain)
+    floor_dof: float
+    noise_ratio: float
+    nonexcited_power: float  # acceleration domain
+    spectrum_freq_hz: np.ndarray
+    spectrum_power: np.ndarray  # acceleration domain, mean over periods
+    excited: np.ndarray
+
+
+def _output_noise(t: np.ndarray, y: np.ndarray, t0: float, period: float, n_per: int,
+                  harmonics: np.ndarray, out_domain: str) -> _Noise:
+    spec = _harmonic_spectrum(t, y, t0, period, n_per)
+    kmax = min(spec.shape[1] - 1, NOISE_BAND_HARMONICS * int(harmonics.max()))
+    pw = np.mean(np.abs(spec[:, : kmax + 1]) ** 2, axis=0)
+    k_all = np.arange(kmax + 1)
+    excited = np.isin(k_all, harmonics)
+    idle = np.flatnonzero(~excited & (k_all >= 1))
+    floor = np.array([_neighbour_floor(pw, idle, k) for k in harmonics])
+    acc_w = (2 * np.pi * k_all / period) ** (2 * (2 - domain_order(out_domain)))
+    pacc = pw * acc_w
+    p_ex, p_idle = float(pacc[excited].sum()), float(pacc[idle].sum())
+    total = p_ex + p_idle
+    return _Noise(floor=floor, floor_dof=2.0 * min(2 * FLOOR_NEIGHBOURS, max(idle.size, 1))
+                  * n_per, noise_ratio=p_idle / total if total > 0 else 1.0,
+                  nonexcited_power=p_idle, spectrum_freq_hz=k_all / period,
+                  spectrum_power=pacc, excited=excited)
+
+
+def _neighbour_floor(pw: np.ndarray, idle: np.ndarray, k: int) -> float:
+    """Mean power of the nearest non-excited harmonics around ``k``."""
+    if idle.size == 0:
+        return 0.0
+    near = idle[np.argsort(np.abs(idle - k), kind="stable")[: 2 * FLOOR_NEIGHBOURS]]
+    return float(np.mean(pw[near]))
+
+
+def estimate_describing_function(
+    inp: Any, out: Any, dof: str, input_domain: str = "position",
+    output_domain: str = "position", *, domain: str | None = None,
+    excitation: Excitation | None = None, period_s: float | None = None,
+    skip_periods: int = 0, min_line_db: float = 20.0, confidence: float = 0.95,
+    drop_transient: bool = True,
+) -> DescribingFunction:
+    """Describing function of ``out`` over ``inp`` at the lines excited in ``inp``.
+
+    Parameters
+    ----------
+    inp, out : ``(t_s, x)`` pairs (s, and m / rad / their derivatives) or one-column
+        TimeSeries; each with its own stamps and rate.  Both must share a clock.
+    dof : DOF name (recorded in the result).
+    input_domain, output_domain : derivative domain of ``inp`` and ``out``
+        ("position", "velocity", "acceleration").
+    domain : domain label of the ratio (default ``output_domain``); the ratio of one LTI
+        system is the same in every domain once both sides are converted, which is done per
+        line analytically by ``(j w)^n``.
+    excitation : reuse a previous :func:`find_excitation` (e.g. the same input, other DOFs).
+    period_s, skip_periods, min_line_db : passed to :func:`find_excitation`.
+    confidence : level of the intervals (0.95).
+    drop_transient : drop the first period when its response differs from the later ones by
+        more than six times their own scatter (the system's transient after the fade-in;
+        needs three periods or more).
+
+    Returns
+    -------
+    DescribingFunction : with 95% intervals, coherence, standard errors and the noise ratio.
+        ``extra`` holds ``harmonic``, ``t0_s``, ``line_db``, ``floor_ci`` and the
+        acceleration-domain output ``spectrum_freq_hz`` / ``spectrum_power`` /
+        ``spectrum_excited`` (for distortion analyses).
+
+    Raises
+    ------
+    AnalysisError : non-periodic input, no lines, the output covers no whole period, ...
+    """
+    dof_index(dof)
+    t_in, u = _as_pair(inp, "input")
+    t_out, y = _as_pair(out, "output")
+    nyq = 0.45 / max(float(np.median(np.diff(t_in))), float(np.median(np.diff(t_out))))
+    exc = excitation or find_excitation(t_in, u, input_domain, period_s=period_s,
+                                        min_line_db=min_line_db, skip_periods=skip_periods,
+                                        max_freq_hz=nyq)
+    exc = _keep_below(exc, nyq)
+    t0, n_per = _covered(t_out, exc)
+    f = exc.freq_hz
+    cu = line_coefficients(t_in, u, f, t0, exc.period_s, n_per)
+    cy = line_coefficients(t_out, y, f, t0, exc.period_s, n_per)
+    ok = np.all(np.isfinite(cu), axis=1) & np.all(np.isfinite(cy), axis=1)
+    if not np.any(ok):
+        raise AnalysisError("too few samples per period to fit the lines")
+    cu, cy = cu[ok], cy[ok]
+    first = np.flatnonzero(ok)[0]
+    if drop_transient and _leading_transient(cu, cy):
+        cu, cy, first = cu[1:], cy[1:], first + 1
+    t0, n_per = t0 + first * exc.period_s, cu.shape[0]
+    noise = _output_noise(t_out, y, t0, exc.period_s, n_per, exc.harmonic, output_domain)
+    return _assemble(dof, f, cu, cy, noise, exc, t0, input_domain, output_domain,
+                     domain or output_domain, confidence)
+
+
+def _leading_transient(cu: np.ndarray, cy: np.ndarray) -> bool:
+    """True when period 0 is an outlier against periods 1.. (a start-up transient)."""
+    if cu.shape[0] < 3:
+        return False
+    h = cy / cu
+    ref = h[1:].mean(axis=0)
+    scale = np.maximum(np.abs(ref), 1e-300)
+    spread = np.max(np.abs(h[1:] - ref) / scale, axis=0)
+    dev = np.abs(h[0] - ref) / scale
+    return bool(np.any(dev > 6.0 * spread + 1e-9))
+
+
+def _keep_below(exc: Excitation, max_freq_hz: float) -> Excitation:
+    keep = exc.freq_hz <= max_freq_hz
+    if not np.any(keep):
+        raise AnalysisError("every excited line lies above the slower signal's Nyquist limit")
+    return Excitation(exc.period_s, exc.harmonic[keep], exc.t0_s, exc.n_periods,
+                      exc.line_db[keep])
+
+
+def _assemble(dof, f, cu, cy, noise, exc, t0, in_dom, out_dom, dom, confidence):
+    conv = (2j * np.pi * f) ** (domain_order(in_dom) - domain_order(out_dom))
+    u_mean, y_mean = cu.mean(axis=0), cy.mean(axis=0)
+    h = y_mean / u_mean * conv
+    h_p = cy / cu * conv[None, :]
+    p = h_p.shape[0]
+    rel_floor = noise.floor / np.maximum(np.abs(u_mean) ** 2, 1e-300) * np.abs(conv) ** 2
+    se_r, se_t, dof_t = _standard_errors(h, h_p, rel_floor, noise.floor_dof)
+    q = _quantile(confidence, dof_t)
+    gain = np.abs(h)
+    gain_ci = np.stack([np.maximum(gain - q * se_r, 0.0), gain + q * se_r], axis=1)
+    half = np.where(q * se_t < gain, np.degrees(np.arcsin(np.minimum(q * se_t / np.maximum(
+        gain, 1e-300), 1.0))), 180.0)
+    phase = np.degrees(np.unwrap(np.angle(h)))
+    s_pow = np.maximum(np.abs(y_mean) ** 2 - noise.floor / p, 0.0)
+    coherence = s_pow / np.maximum(s_pow + noise.floor, 1e-300)
+    amp_pos = np.abs(u_mean) / (2 * np.pi * f) ** domain_order(in_dom)
+    extra = {"harmonic": exc.harmonic.copy(), "t0_s": t0, "line_db": exc.line_db.copy(),
+             "ci_method": "t over periods" if p >= 2 else "noise floor",
+             "spectrum_freq_hz": noise.spectrum_freq_hz,
+             "spectrum_power": noise.spectrum_power, "spectrum_excited": noise.excited,
+             "input_domain": in_dom, "output_domain": out_dom}
+    return DescribingFunction(
+        dof=dof, freq_hz=f, response=h, per_period=h_p, gain_ci95=gain_ci,
+        phase_ci95_deg=np.stack([phase - half, phase + half], axis=1), coherence=coherence,
+        input_amplitude=amp_pos, noise_ratio=noise.noise_ratio, domain=dom,
+        period_s=exc.period_s, extra=extra, gain_se=se_r,
+        phase_se_deg=np.degrees(se_t / np.maximum(gain, 1e-300)), ci_dof=dof_t,
+        nonexcited_power=noise.nonexcited_power, response_se_floor=np.sqrt(rel_floor / p),
+        confidence=confidence)
+
+
+def _standard_errors(h, h_p, rel_floor, floor_dof):
+    """Standard errors of ``h`` along (gain) and across (phase, times |h|) itself."""
+    p = h_p.shape[0]
+    if p >= 2:
+        d = (h_p - h[None, :]) * np.conj(h)[None, :] / np.maximum(np.abs(h), 1e-300)[None, :]
+        se_r = np.std(d.real, axis=0, ddof=1) / math.sqrt(p)
+        se_t = np.std(d.imag, axis=0, ddof=1) / math.sqrt(p)
+        return se_r, se_t, float(p - 1)
+    se = np.sqrt(rel_floor / 2.0)
+    return se, se.copy(), float(floor_dof)
+
+
+# --- JSON ------------------------------------------------------------------------------------
+
+
+def describing_function_to_json(df: DescribingFunction) -> dict:
+    """``{"dof", "period_s", "domain", "lines": [...], "noise_ratio"}`` as in INTERFACE.md."""
+    lines = []
+    for i, f in enumerate(df.freq_hz):
+        lines.append({
+            "freq_hz": float(f), "gain": float(df.gain[i]), "phase_deg": float(df.phase_deg[i]),
+            "gain_ci95": [float(v) for v in df.gain_ci95[i]],
+            "phase_ci95_deg": [float(v) for v in df.phase_ci95_deg[i]],
+            "coherence": float(df.coherence[i]),
+            "input_amplitude": float(df.input_amplitude[i]),
+        })
+    return {"dof": df.dof, "period_s": float(df.period_s), "n_periods": df.n_periods,
+            "domain": df.domain, "lines": lines, "noise_ratio": float(df.noise_ratio)}
+
+
+def most_excited_dof(series, dofs: tuple[str, ...] = DOFS) -> str:
+    """The DOF of a pose series with the largest acceleration-weighted variance.
+
+    Translations (m) and rotations (rad) are compared through their second differences, as the
+    test signals are defined in the acceleration domain (m/s^2 vs rad/s^2).
+    """
+    best, score = None, -1.0
+    t = np.asarray(series.t_s, dtype=float)
+    for d in dofs:
+        if d not in series.fields:
+            continue
+        x = series.column(d)
+        if x.shape[0] < 3:
+            continue
+        acc = np.gradient(np.gradient(x, t), t)
+        s = float(np.var(acc)) * (1.0 if d not in ROTATIONS else 0.04)
+        if s > score:
+            best, score = d, s
+    if best is None or score <= 0:
+        raise AnalysisError("the input series moves in no degree of freedom")
+    return best
