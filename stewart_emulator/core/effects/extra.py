@@ -12,6 +12,7 @@ from stewart_emulator.core.effects.backlash import Backlash
 from stewart_emulator.core.effects.bias import Bias
 from stewart_emulator.core.effects.coupling import Coupling
 from stewart_emulator.core.effects.friction import Friction
+from stewart_emulator.core.effects.full_dynamics import FullDynamics
 from stewart_emulator.core.effects.hysteresis import Hysteresis
 from stewart_emulator.core.effects.lever_arm import LeverArm
 from stewart_emulator.core.effects.misalignment import Misalignment
@@ -24,6 +25,7 @@ EXTRA["backlash"] = Backlash
 EXTRA["bias"] = Bias
 EXTRA["coupling"] = Coupling
 EXTRA["friction"] = Friction
+EXTRA["full_dynamics"] = FullDynamics
 EXTRA["hysteresis"] = Hysteresis
 EXTRA["lever_arm"] = LeverArm
 EXTRA["misalignment"] = Misalignment
