@@ -28,6 +28,9 @@ Domain helpers (what the CLI and the analyser node use)
     ``domain_order(domain)`` -> 0, 1, 2; ``to_domain(c, freq_hz, src, dst)`` converts complex
     line amplitudes analytically by ``(j w)^n``.
 
+``describing_function_from_response(dof, freq_hz, response) -> DescribingFunction``
+    An exact DF from a known response (model predictions, criterion checks).
+
 ``describing_function_to_json(df) -> dict``
     The ``lines`` / ``noise_ratio`` part of ``analyse --json`` (INTERFACE.md).
 
@@ -606,6 +609,22 @@ def _standard_errors(h, h_p, rel_floor, floor_dof):
         return se_r, se_t, float(p - 1)
     se = np.sqrt(rel_floor / 2.0)
     return se, se.copy(), float(floor_dof)
+
+
+def describing_function_from_response(dof: str, freq_hz: np.ndarray, response: np.ndarray,
+                                      domain: str = "position") -> DescribingFunction:
+    """An exact (noise-free) describing function from a known complex response, e.g. a model
+    prediction to plot or check against a criterion; intervals have zero width."""
+    f = np.asarray(freq_hz, dtype=float)
+    h = np.asarray(response, dtype=complex)
+    ph = np.degrees(np.unwrap(np.angle(h)))
+    g = np.abs(h)
+    z = np.zeros_like(f)
+    return DescribingFunction(
+        dof=dof, freq_hz=f, response=h, per_period=h[None, :], gain_ci95=np.stack([g, g], 1),
+        phase_ci95_deg=np.stack([ph, ph], 1), coherence=np.ones_like(f),
+        input_amplitude=z, noise_ratio=0.0, domain=domain, gain_se=z, phase_se_deg=z,
+        response_se_floor=z)
 
 
 # --- JSON ------------------------------------------------------------------------------------
