@@ -218,26 +218,31 @@ class LinearState(BlockState):
         self.block = block
         self.dt_s = dt_s
         a, b, c, d = block.state_space()
-        self.a, self.b, self.c, self.d = a, b, c, d
-        self.phi, self.g1, self.g2 = foh_matrices(a, b, dt_s)
-        self.ca, self.cb = c @ a, float(c @ b)
-        self.caa, self.cab = c @ a @ a, float(c @ a @ b)
+        phi, g1, g2 = foh_matrices(a, b, dt_s)
+        self.phi = phi
+        self.b_prev = g1 - g2 / dt_s  # weight of the input at the start of the step
+        self.b_next = g2 / dt_s  # weight of the input at the end of the step
+        # Output rows: position, velocity, acceleration = R @ x + r_u * u (+ rate terms).
+        self.rows = np.stack([c, c @ a, c @ a @ a])
+        self.r_u = np.array([d, float(c @ b), float(c @ a @ b)])
+        self.d, self.cb = d, float(c @ b)
+        self.feedthrough = d != 0.0 or self.cb != 0.0
         k = pos0.shape[0]
-        self.u = pos0 / block.dc_gain() if block.dc_gain() != 0 else np.zeros(k)
+        dc = block.dc_gain()
+        self.u = pos0 / dc if dc != 0 else np.zeros(k)
         self.x = np.outer(block.steady_state(), self.u)
 
     def step(self, pos, vel, acc):
-        w = (pos - self.u) / self.dt_s
-        self.x = self.phi @ self.x + np.outer(self.g1, self.u) + np.outer(self.g2, w)
-        self.u = pos.copy()
-        x = self.x
-        y = self.c @ x + self.d * pos
-        v = self.ca @ x + self.cb * pos + self.d * vel
-        a = self.caa @ x + self.cab * pos + self.cb * vel + self.d * acc
-        return y, v, a
+        self.x = self.phi @ self.x + np.outer(self.b_prev, self.u) + np.outer(self.b_next, pos)
+        self.u = pos
+        out = self.rows @ self.x + np.outer(self.r_u, pos)
+        if self.feedthrough:
+            out[1] += self.d * vel
+            out[2] += self.cb * vel + self.d * acc
+        return out[0], out[1], out[2]
 
     def output(self):
-        return self.c @ self.x + self.d * self.u
+        return self.rows[0] @ self.x + self.d * self.u
 
     def adopt(self, other: BlockState) -> None:
         if isinstance(other, LinearState) and other.x.shape == self.x.shape:

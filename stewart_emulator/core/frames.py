@@ -90,3 +90,18 @@ def body_rates_to_euler(rpy: np.ndarray, pqr: np.ndarray) -> np.ndarray:
     sphi, cphi, cth, tth = np.sin(phi), np.cos(phi), np.cos(th), np.tan(th)
     return np.stack([p + (q * sphi + r * cphi) * tth, q * cphi - r * sphi,
                      (q * sphi + r * cphi) / cth], axis=-1)
+
+
+def euler_accel_to_body(rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarray) -> np.ndarray:
+    """Body angular accelerations (..., 3), the exact time derivative of
+    :func:`euler_rates_to_body` (rad/s^2)."""
+    a, d, dd = (np.asarray(x, dtype=float) for x in (rpy, rpy_dot, rpy_ddot))
+    phi, th = a[..., 0], a[..., 1]
+    dphi, dth, dpsi = d[..., 0], d[..., 1], d[..., 2]
+    sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
+    pd = dd[..., 0] - ct * dth * dpsi - st * dd[..., 2]
+    qd = (-sf * dphi * dth + cf * dd[..., 1] + cf * ct * dphi * dpsi - sf * st * dth * dpsi
+          + sf * ct * dd[..., 2])
+    rd = (-cf * dphi * dth - sf * dd[..., 1] - sf * ct * dphi * dpsi - cf * st * dth * dpsi
+          + cf * ct * dd[..., 2])
+    return np.stack([pd, qd, rd], axis=-1)

@@ -204,6 +204,9 @@ class ModelStepper:
                 st.adopt(old[i][1])
             states.append((b, st))
             x[idx] = x[idx] * dc
+        # (block, state, index or None when it covers all six DOFs in order)
+        self._active = [(b, st, None if b.dof_idx == tuple(range(6)) else list(b.dof_idx))
+                        for b, st in (e for e in states if e is not None)]
         return states
 
     def set_model(self, model: Model) -> None:
@@ -215,14 +218,13 @@ class ModelStepper:
         self, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One step; inputs (6,) are the delayed setpoint and its rates at the end of the step."""
-        self._last_in = pos.copy()
-        pos, vel, acc = pos.copy(), vel.copy(), acc.copy()
-        for entry in self._states:
-            if entry is None:
+        self._last_in = pos
+        for b, st, idx in self._active:
+            if idx is None:
+                pos, vel, acc = st.step(pos, vel, acc)
                 continue
-            b, st = entry
-            idx = list(b.dof_idx)
             p, v, a = st.step(pos[idx], vel[idx], acc[idx])
+            pos, vel, acc = pos.copy(), vel.copy(), acc.copy()
             pos[idx], vel[idx], acc[idx] = p, v, a
         return pos, vel, acc
 

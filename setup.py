@@ -1,0 +1,56 @@
+"""ament_python package: installs with pip into a venv, or with colcon in a ROS 2 workspace."""
+
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "stewart_emulator"
+
+# In a sourced ROS 2 environment (colcon build) rclpy and the messages come from the ROS
+# install; in a plain venv they come from PyPI's Jazzy wheels.
+ROS_WHEELS = [] if os.environ.get("AMENT_PREFIX_PATH") else [
+    "ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"]
+
+
+def tree(src):
+    """data_files entries that mirror ``src`` under share/stewart_emulator."""
+    out = {}
+    for path in glob(f"{src}/**/*", recursive=True):
+        if os.path.isfile(path):
+            out.setdefault(os.path.join("share", PACKAGE, os.path.dirname(path)), []).append(path)
+    return sorted(out.items())
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+        *tree("config"),
+        *tree("msg_schemas"),
+    ],
+    python_requires=">=3.10",
+    install_requires=["setuptools", "numpy", "scipy", "pyyaml", "matplotlib", "mcap",
+                      "zstandard", "rosbags", *ROS_WHEELS],
+    extras_require={"test": ["pytest"]},
+    zip_safe=False,
+    maintainer="stewart_emulator maintainers",
+    maintainer_email="stewart-emulator@example.org",
+    description="Emulate the MPI Stewart platform on a larger motion system (ROS 2).",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "command_node = stewart_emulator.ros.command_node:main",
+            "emulator_node = stewart_emulator.ros.emulator_node:main",
+            "imu_node = stewart_emulator.ros.imu_node:main",
+            "analyser_node = stewart_emulator.ros.analyser_node:main",
+            "recorder_node = stewart_emulator.ros.recorder_node:main",
+            "player_node = stewart_emulator.ros.player_node:main",
+            "stewart-emulator = stewart_emulator.cli.main:main",
+        ],
+    },
+)

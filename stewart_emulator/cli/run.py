@@ -1,0 +1,53 @@
+"""``stewart-emulator run [SCENARIO.yaml] --out DIR``: the whole pipeline, recorded."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from stewart_emulator.cli.paths import fresh_path
+from stewart_emulator.core.scenario import load_scenario
+from stewart_emulator.resources import config_path
+
+COMMAND = "run"
+HELP = ("run the pipeline (command, emulator, IMU and recorder nodes on one executor) on a "
+        "scenario and record it to a bag")
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", help="scenario YAML (default: the shipped "
+                   "config/scenarios/default.yaml)")
+    p.add_argument("--out", default="out", help="output directory; the bag is written to "
+                   "OUT/bag (a numbered sibling if taken) (default: out)")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID to use")
+
+
+def run_pipeline(scenario_path: str | None, out: str | Path, domain_id: int | None = None
+                 ) -> Path:
+    """Run a scenario and return the bag directory written."""
+    from stewart_emulator.ros.runner import run_scenario
+
+    sc_path = Path(scenario_path) if scenario_path else config_path("scenarios", "default.yaml")
+    sc = load_scenario(sc_path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    bag = fresh_path(out / "bag")
+    print(f"scenario {sc.name}: {sc.signal.describe()}", file=sys.stderr)
+    print(f"model {sc.model.describe()}; host {sc.host.describe()}; IMU {sc.imu.name}; "
+          f"{sc.duration_s:.0f} s in real time", file=sys.stderr)
+
+    def progress(frac: float) -> None:
+        print(f"\r  running ... {100 * frac:3.0f}%", end="", file=sys.stderr, flush=True)
+
+    res = run_scenario(sc, bag, domain_id=domain_id, progress=progress)
+    print(file=sys.stderr)
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(res.recorded.items()))
+    print(f"recorded {bag}: {counts}", file=sys.stderr)
+    return bag
+
+
+def run(args: argparse.Namespace) -> int:
+    bag = run_pipeline(args.scenario, args.out, args.domain_id)
+    print(bag)
+    return 0

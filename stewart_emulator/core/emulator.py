@@ -1,0 +1,250 @@
+"""The real-time emulation core: setpoint stream in, emulated platform motion out.
+
+Pure numpy, driven by times passed in (the node's clock), so it is deterministic and testable
+without ROS.  The model runs on a fixed grid ``t_k = t0 + k / rate_hz``: :meth:`Emulator.advance_to`
+integrates every tick up to the given time, so a late timer callback (a VM stall) loses no
+model time and does not shift the delay.
+
+The model's input is the setpoint stream interpolated linearly between stamps.  All delays are
+realised by evaluating it at ``t - tau`` (exact for any tau); the other blocks step on an internal
+sub-step of at most ``max_substep_s`` with an exact first-order-hold discretisation.  Where
+``t - tau`` lies beyond the newest setpoint, the newest value is held (counted as an underrun).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stewart_emulator.core.model import Model, ModelStepper
+from stewart_emulator.errors import ConfigError
+
+
+class SetpointBuffer:
+    """Recent setpoints ``(t_s, pose (6,))``, strictly increasing in time.
+
+    Keeps at least ``horizon_s`` of history (enough for the largest delay).
+    """
+
+    def __init__(self, horizon_s: float = 2.0, capacity: int = 4096) -> None:
+        self.horizon_s = horizon_s
+        self._t = np.empty(capacity)
+        self._x = np.empty((capacity, 6))
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def latest_t_s(self) -> float | None:
+        return float(self._t[self._n - 1]) if self._n else None
+
+    def latest(self) -> np.ndarray | None:
+        return self._x[self._n - 1].copy() if self._n else None
+
+    def push(self, t_s: float, pose: np.ndarray) -> bool:
+        """Append a setpoint; returns False (and keeps nothing) if ``t_s`` is not newer."""
+        if self._n and t_s <= self._t[self._n - 1]:
+            return False
+        if self._n == self._t.shape[0]:
+            self._trim(t_s)
+        self._t[self._n] = t_s
+        self._x[self._n] = pose
+        self._n += 1
+        return True
+
+    def clear(self) -> None:
+        self._n = 0
+
+    def _trim(self, now_s: float) -> None:
+        keep_from = int(np.searchsorted(self._t[: self._n], now_s - self.horizon_s))
+        keep_from = max(1, min(keep_from, self._n - 2)) if self._n > 2 else 0
+        if keep_from == 0 or self._n - keep_from > self._t.shape[0] // 2:
+            keep_from = self._n // 2
+        m = self._n - keep_from
+        self._t[:m] = self._t[keep_from: self._n]
+        self._x[:m] = self._x[keep_from: self._n]
+        self._n = m
+
+    @staticmethod
+    def _sample_one(tq: float, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        i = int(np.searchsorted(t, tq, side="right"))
+        if i <= 0:
+            return x[0].copy(), np.zeros(6)
+        if i >= t.shape[0]:
+            return x[-1].copy(), np.zeros(6)
+        dt = t[i] - t[i - 1]
+        slope = (x[i] - x[i - 1]) / dt
+        return x[i - 1] + (tq - t[i - 1]) * slope, slope
+
+    def sample_scalar(self, tq: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Like :meth:`sample` with one time for all six DOFs (the common, fast case)."""
+        n = self._n
+        if n == 0:
+            return np.zeros(6), np.zeros(6), True
+        held = tq > self._t[n - 1]
+        return self._sample_one(tq, self._t[:n], self._x[:n]) + (held,)
+
+    def sample(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Per-DOF interpolated pose and slope at times ``t_s`` (6,).
+
+        Returns ``(pos, vel, held)``; ``held`` is True when a time lay beyond the newest
+        setpoint and its value was held.
+        """
+        n = self._n
+        if n == 0:
+            return np.zeros(6), np.zeros(6), True
+        t, x = self._t[:n], self._x[:n]
+        if n == 1:
+            return x[0].copy(), np.zeros(6), bool(np.any(t_s > t[0]))
+        held = bool(np.any(t_s > t[-1]))
+        if np.all(t_s == t_s[0]):
+            return self._sample_one(float(t_s[0]), t, x) + (held,)
+        pos, vel = np.empty(6), np.empty(6)
+        uniq = np.unique(t_s)
+        for tq in uniq:
+            cols = t_s == tq
+            i = int(np.searchsorted(t, tq, side="right"))
+            if i <= 0:
+                pos[cols], vel[cols] = x[0, cols], 0.0
+            elif i >= n:
+                pos[cols], vel[cols] = x[-1, cols], 0.0
+            else:
+                t0, t1 = t[i - 1], t[i]
+                a = (tq - t0) / (t1 - t0)
+                pos[cols] = x[i - 1, cols] + a * (x[i, cols] - x[i - 1, cols])
+                vel[cols] = (x[i, cols] - x[i - 1, cols]) / (t1 - t0)
+        return pos, vel, held
+
+
+@dataclass(frozen=True)
+class TickOutput:
+    """One emulated sample: stamp (s), pose (m, rad), velocity, acceleration (6,)."""
+
+    t_s: float
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+
+
+@dataclass
+class EmulatorStats:
+    ticks: int = 0
+    late_callbacks: int = 0
+    max_catchup_ticks: int = 0
+    underruns: int = 0
+    resyncs: int = 0
+
+
+class Emulator:
+    """Runs a :class:`Model` in real time on a fixed tick grid.
+
+    Parameters
+    ----------
+    model : the chain to emulate.
+    rate_hz : tick rate of the output.
+    max_substep_s : largest internal integration step (the FOH error at the highest line stays
+        below 0.01 dB with the default 2.5 ms).
+    max_catchup_s : a gap longer than this (e.g. a suspended process) is not integrated tick by
+        tick; the grid restarts at the new time (counted in ``stats.resyncs``).
+    delay_slew : largest rate of change of the effective delay (s/s) when a model change alters
+        tau, so the sampled input time never jumps.
+    """
+
+    def __init__(self, model: Model, rate_hz: float = 500.0, max_substep_s: float = 0.0025,
+                 max_catchup_s: float = 2.0, delay_slew: float = 0.5) -> None:
+        if not (1.0 <= rate_hz <= 10000.0):
+            raise ConfigError(f"rate_hz must be in [1, 10000], got {rate_hz}")
+        self.rate_hz = float(rate_hz)
+        self.dt_s = 1.0 / self.rate_hz
+        self.substeps = max(1, int(np.ceil(self.dt_s / max_substep_s - 1e-9)))
+        self.h_s = self.dt_s / self.substeps
+        self.max_catchup_s = max_catchup_s
+        self.delay_slew = delay_slew
+        self.buffer = SetpointBuffer(horizon_s=max(2.0, float(model.delay_s().max()) + 1.0))
+        self.stats = EmulatorStats()
+        self.model = model
+        self._stepper = ModelStepper(model, self.h_s)
+        self._tau = model.delay_s()
+        self._tau_target = self._tau.copy()
+        self._update_tau_flags()
+        self._t0: float | None = None
+        self._k = 0
+        self._last = TickOutput(0.0, np.zeros(6), np.zeros(6), np.zeros(6))
+        self._zeros = np.zeros(6)
+
+    # -- configuration --------------------------------------------------------------------
+    def set_model(self, model: Model) -> None:
+        """Switch model at run time without a jump: compatible block states are kept and a
+        changed delay is slewed at ``delay_slew``."""
+        self._stepper.set_model(model)
+        self._tau_target = model.delay_s()
+        self._update_tau_flags()
+        self.buffer.horizon_s = max(2.0, float(self._tau_target.max()) + 1.0)
+        self.model = model
+
+    # -- time -----------------------------------------------------------------------------
+    def start(self, t0_s: float) -> None:
+        """Put the first tick at ``t0_s``."""
+        self._t0 = float(t0_s)
+        self._k = 0
+
+    @property
+    def model_time_s(self) -> float:
+        """Stamp of the last computed tick (s)."""
+        return self._last.t_s
+
+    @property
+    def next_tick_s(self) -> float:
+        if self._t0 is None:
+            raise ConfigError("emulator not started")
+        return self._t0 + self._k * self.dt_s
+
+    def push_setpoint(self, t_s: float, pose: np.ndarray) -> bool:
+        """Add a setpoint (stamp in s, pose (6,)); False if its stamp is not newer."""
+        return self.buffer.push(float(t_s), np.asarray(pose, dtype=float))
+
+    def advance_to(self, now_s: float) -> list[TickOutput]:
+        """Compute every tick with stamp <= ``now_s``; returns them in order."""
+        if self._t0 is None:
+            self.start(now_s)
+        due = int(np.floor((now_s - self._t0) / self.dt_s + 1e-9)) - self._k + 1
+        if due <= 0:
+            return []
+        if due * self.dt_s > self.max_catchup_s:
+            self.stats.resyncs += 1
+            self.start(now_s)
+            due = 1
+        if due > 1:
+            self.stats.late_callbacks += 1
+            self.stats.max_catchup_ticks = max(self.stats.max_catchup_ticks, due)
+        return [self._tick() for _ in range(due)]
+
+    def _tick(self) -> TickOutput:
+        t_end = self._t0 + self._k * self.dt_s
+        for i in range(self.substeps, 0, -1):
+            t = t_end - (i - 1) * self.h_s
+            if self._slewing:
+                self._slew_tau()
+            if self._tau_uniform:
+                u, v, held = self.buffer.sample_scalar(t - self._tau0)
+            else:
+                u, v, held = self.buffer.sample(t - self._tau)
+            if held:
+                self.stats.underruns += 1
+            pos, vel, acc = self._stepper.step(u, v, self._zeros)
+        self._k += 1
+        self.stats.ticks += 1
+        self._last = TickOutput(t_end, pos, vel, acc)
+        return self._last
+
+    def _slew_tau(self) -> None:
+        step = self.delay_slew * self.h_s
+        self._tau = self._tau + np.clip(self._tau_target - self._tau, -step, step)
+        self._update_tau_flags()
+
+    def _update_tau_flags(self) -> None:
+        self._slewing = not np.array_equal(self._tau, self._tau_target)
+        self._tau_uniform = bool(np.all(self._tau == self._tau[0]))
+        self._tau0 = float(self._tau[0])

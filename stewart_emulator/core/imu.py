@@ -1,0 +1,172 @@
+"""A virtual IMU on the host motion system's cabin.
+
+Two stages, both ordinary :class:`~stewart_emulator.core.model.Model` chains:
+
+1. **Host motion** — what the large motion system (e.g. the SRS) does with the emulated
+   platform motion it is asked to perform: a delay (about 24 ms for the SRS) and optionally a
+   resonance.  It must be linear: it is applied to the pose, the velocity and the acceleration
+   streams separately (a linear time-invariant stage commutes with differentiation).
+2. **Sensor** — the IMU's own filtering, latency and noise, applied to the six measured
+   channels ``[f_x, f_y, f_z, p, q, r]``: specific force in the sensor frame (gravity
+   included: +9.81 m/s^2 on z at rest) and body angular rate.
+
+Profiles follow the paper: ``mpi_imu`` (ADIS16355-like: negligible latency, noise),
+``srs_imu`` (5 Hz output filter and about 22 ms more latency; its ``raw`` output skips the
+filter), ``ideal``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stewart_emulator.core.emulator import Emulator
+from stewart_emulator.core.frames import GRAVITY_M_S2, euler_to_matrix, euler_to_quat
+from stewart_emulator.core.model import Model
+from stewart_emulator.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class SensorProfile:
+    """IMU characteristics.
+
+    ``latency_s`` transport delay; ``lowpass_hz``/``lowpass_order`` output filter (None: none);
+    ``accel_noise_m_s2``/``gyro_noise_rad_s`` white noise (rms per sample); ``raw_*`` the same
+    for the raw output, when the device has one.
+    """
+
+    name: str
+    latency_s: float = 0.0
+    lowpass_hz: float | None = None
+    lowpass_order: int = 2
+    accel_noise_m_s2: float = 0.0
+    gyro_noise_rad_s: float = 0.0
+    has_raw: bool = False
+    raw_latency_s: float = 0.0
+
+    def model(self, raw: bool = False) -> Model:
+        blocks: list[dict] = []
+        if self.lowpass_hz is not None and not raw:
+            blocks.append({"effect": "lowpass", "fc_hz": self.lowpass_hz,
+                           "order": self.lowpass_order})
+        lat = self.raw_latency_s if raw else self.latency_s
+        if lat > 0:
+            blocks.append({"effect": "delay", "tau_s": lat})
+        return Model.from_dict({"name": f"{self.name}{'-raw' if raw else ''}", "blocks": blocks})
+
+
+PROFILES: dict[str, SensorProfile] = {
+    "ideal": SensorProfile("ideal"),
+    # ADIS16355: 4.7 mg rms accelerometer and 0.6 deg/s rms gyro noise (datasheet, default
+    # filtering); latency small against the host's.
+    "mpi_imu": SensorProfile("mpi_imu", latency_s=0.0, accel_noise_m_s2=0.046,
+                             gyro_noise_rad_s=0.0105),
+    # ISIS IMU Rev. C: older MEMS, output filtered at 5 Hz, about 22 ms more latency.
+    "srs_imu": SensorProfile("srs_imu", latency_s=0.022, lowpass_hz=5.0, lowpass_order=2,
+                             accel_noise_m_s2=0.05, gyro_noise_rad_s=0.0175, has_raw=True,
+                             raw_latency_s=0.022),
+}
+
+#: Host motion presets.  "srs": 24 ms in translations, 23 ms in rotations (the paper's Table 5
+#: with the MPI IMU) and a slight, well-damped resonance above the test lines.
+HOST_PRESETS: dict[str, dict] = {
+    "none": {"name": "rigid-host", "blocks": []},
+    "srs": {"name": "srs", "blocks": [
+        {"effect": "delay", "tau_s": 0.024, "dofs": ["surge", "sway", "heave"]},
+        {"effect": "delay", "tau_s": 0.023, "dofs": ["roll", "pitch", "yaw"]},
+        {"effect": "resonance", "freq_hz": 10.0, "damping": 0.5},
+    ]},
+}
+
+
+def host_model(preset_or_dict: str | dict) -> Model:
+    """A host model from a preset name or a model mapping; it must be linear."""
+    if isinstance(preset_or_dict, str):
+        if preset_or_dict not in HOST_PRESETS:
+            raise ConfigError(f"unknown host preset {preset_or_dict!r}; known: "
+                              f"{', '.join(HOST_PRESETS)}")
+        m = Model.from_dict(HOST_PRESETS[preset_or_dict], source=f"host {preset_or_dict}")
+    else:
+        m = Model.from_dict(preset_or_dict, source="host")
+    if not m.linear:
+        raise ConfigError("the host stage must be linear (it is applied to pose, velocity and "
+                          "acceleration streams separately)")
+    return m
+
+
+def profile(name: str) -> SensorProfile:
+    if name not in PROFILES:
+        raise ConfigError(f"unknown IMU profile {name!r}; known: {', '.join(PROFILES)}")
+    return PROFILES[name]
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """One IMU reading: stamp (s), specific force (3,) m/s^2, rate (3,) rad/s, attitude
+    quaternion (4,) x,y,z,w of the host cabin."""
+
+    t_s: float
+    specific_force: np.ndarray
+    rate: np.ndarray
+    quat: np.ndarray
+
+
+class VirtualImu:
+    """Host stage + sensor stage, sampled on a fixed grid at ``rate_hz``.
+
+    Feed the emulated platform streams with :meth:`push_platform` (pose, twist as linear
+    velocity and body rates, accel as linear and body angular acceleration); call
+    :meth:`advance_to` with the current time minus a small input lag.
+    """
+
+    def __init__(self, host: Model, sensor: SensorProfile, rate_hz: float = 500.0,
+                 seed: int = 0, lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 raw: bool = False) -> None:
+        self.sensor = sensor
+        self.raw = raw
+        self._host = [Emulator(host, rate_hz) for _ in range(3)]  # pose, twist, accel
+        self._sensor = Emulator(sensor.model(raw=raw), rate_hz)
+        self._rng = np.random.default_rng(seed)
+        self._r = np.asarray(lever_arm_m, dtype=float)
+        self._noise = np.array([sensor.accel_noise_m_s2] * 3 + [sensor.gyro_noise_rad_s] * 3)
+        self._att: list[tuple[float, np.ndarray]] = []
+
+    def start(self, t0_s: float) -> None:
+        for e in (*self._host, self._sensor):
+            e.start(t0_s)
+
+    def push_platform(self, kind: str, t_s: float, values: np.ndarray) -> None:
+        """``kind`` is "pose", "twist" or "accel"; ``values`` (6,)."""
+        idx = {"pose": 0, "twist": 1, "accel": 2}[kind]
+        self._host[idx].push_setpoint(t_s, values)
+
+    def advance_to(self, t_s: float) -> list[ImuSample]:
+        pose_ticks = self._host[0].advance_to(t_s)
+        twist_ticks = self._host[1].advance_to(t_s)
+        accel_ticks = self._host[2].advance_to(t_s)
+        for p, w, a in zip(pose_ticks, twist_ticks, accel_ticks):
+            f, rate = self._measure(p.pos, w.pos, a.pos)
+            self._sensor.push_setpoint(p.t_s, np.concatenate([f, rate]))
+            self._att.append((p.t_s, p.pos[3:6].copy()))
+        out = []
+        for s in self._sensor.advance_to(t_s):
+            noisy = s.pos + self._noise * self._rng.standard_normal(6)
+            out.append(ImuSample(s.t_s, noisy[:3], noisy[3:], self._attitude(s.t_s)))
+        return out
+
+    def _measure(self, pose: np.ndarray, twist: np.ndarray, accel: np.ndarray):
+        r_mat = euler_to_matrix(pose[3:6])
+        f = r_mat.T @ (accel[:3] + np.array([0.0, 0.0, GRAVITY_M_S2]))
+        w, dw = twist[3:6], accel[3:6]
+        if np.any(self._r):
+            f = f + np.cross(dw, self._r) + np.cross(w, np.cross(w, self._r))
+        return f, w.copy()
+
+    def _attitude(self, t_s: float) -> np.ndarray:
+        """Host attitude at ``t_s - latency`` (what the device's attitude output would say)."""
+        target = t_s - self.sensor.latency_s
+        while len(self._att) > 1 and self._att[1][0] <= target:
+            self._att.pop(0)
+        rpy = self._att[0][1] if self._att else np.zeros(3)
+        return euler_to_quat(rpy[0], rpy[1], rpy[2])

@@ -1,0 +1,128 @@
+"""Scenario files: what `stewart-emulator run` does, as a frozen record.
+
+```yaml
+name: default
+model: models/mpi_reduced_fb5.yaml     # path (relative to this file or config/), or a mapping
+rate_hz: 500                           # emulator tick rate
+command_rate_hz: 500
+host: srs                              # preset name or a model mapping (linear)
+imu: {profile: mpi_imu, rate_hz: 500, seed: 1}
+signals:                               # played one after the other
+  - {type: multisine, dof: heave}
+  - {type: multisine, dof: pitch}
+gap_s: 1.0
+```
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from stewart_emulator.core.imu import SensorProfile, host_model, profile
+from stewart_emulator.core.model import Model
+from stewart_emulator.core.signals import (
+    Sequence_, Signal, check_performable, signal_from_dict)
+from stewart_emulator.errors import ConfigError, SignalError
+
+KEYS = {"name", "description", "model", "rate_hz", "command_rate_hz", "host", "imu", "signals",
+        "gap_s", "lead_s", "tail_s"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    model: Model
+    signal: Signal
+    host: Model
+    imu: SensorProfile
+    rate_hz: float = 500.0
+    command_rate_hz: float = 500.0
+    imu_rate_hz: float = 500.0
+    imu_seed: int = 1
+    lead_s: float = 1.0
+    tail_s: float = 0.5
+    source: str = ""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        return self.lead_s + self.signal.duration_s + self.tail_s
+
+
+def _resolve(path: str, base: Path | None) -> Path:
+    p = Path(path)
+    if p.is_absolute() or p.exists():
+        return p
+    if base is not None and (base / p).exists():
+        return base / p
+    from stewart_emulator.resources import config_dir
+
+    return config_dir() / p
+
+
+def _model(spec: Any, base: Path | None) -> Model:
+    if isinstance(spec, str):
+        return Model.load(_resolve(spec, base))
+    if isinstance(spec, Mapping):
+        return Model.from_dict(spec, source="scenario model")
+    raise ConfigError("scenario 'model' must be a path or a mapping")
+
+
+def _positive(data: Mapping, key: str, default: float) -> float:
+    v = data.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+        raise ConfigError(f"scenario {key} must be a positive number, got {v!r}")
+    return float(v)
+
+
+def scenario_from_dict(data: Mapping, base: Path | None = None, source: str = "scenario"
+                       ) -> Scenario:
+    """Validate and build a :class:`Scenario`; raises ConfigError / SignalError."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: a scenario must be a mapping")
+    unknown = sorted(set(data) - KEYS)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key {unknown[0]!r} (keys: {', '.join(sorted(KEYS))})")
+    if "model" not in data:
+        raise ConfigError(f"{source}: needs a 'model'")
+    sigs = data.get("signals")
+    if not isinstance(sigs, list) or not sigs:
+        raise ConfigError(f"{source}: needs a non-empty 'signals' list")
+    parts = tuple(signal_from_dict(s, base) for s in sigs)
+    signal = parts[0] if len(parts) == 1 else Sequence_(parts, gap_s=float(data.get("gap_s", 1.0)))
+    try:
+        check_performable(signal)
+    except SignalError as exc:
+        raise SignalError(f"{source}: {exc}") from None
+    imu = data.get("imu", {}) or {}
+    if not isinstance(imu, Mapping):
+        raise ConfigError(f"{source}: 'imu' must be a mapping")
+    return Scenario(
+        name=str(data.get("name", Path(source).stem)),
+        model=_model(data["model"], base),
+        signal=signal,
+        host=host_model(data.get("host", "srs")),
+        imu=profile(str(imu.get("profile", "mpi_imu"))),
+        rate_hz=_positive(data, "rate_hz", 500.0),
+        command_rate_hz=_positive(data, "command_rate_hz", 500.0),
+        imu_rate_hz=_positive(imu, "rate_hz", 500.0),
+        imu_seed=int(imu.get("seed", 1)),
+        lead_s=float(data.get("lead_s", 1.0)),
+        tail_s=float(data.get("tail_s", 0.5)),
+        source=source,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read scenario {p}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"scenario {p} is not valid YAML: {exc}".splitlines()[0]) from None
+    return scenario_from_dict(data, base=p.parent, source=str(p))

@@ -1,0 +1,111 @@
+"""command_node: publishes pose setpoints of a command signal at a fixed rate.
+
+Signals (``core/signals.py``): multisines in the acceleration domain, exponential sweeps, a
+horizontal circle, steps, CSV replay — given as a ``signal`` parameter in YAML flow form, e.g.
+``--ros-args -p signal:="{type: multisine, dof: heave}"``, or as a ``scenario`` file's signal
+list.  A signal the MPI platform cannot perform (Table 1) is refused at start with one line.
+
+Stamps lie on a fixed grid ``t0 + k / rate_hz``; after a late callback every missed sample is
+published with its own stamp.  When the signal ends the node holds the neutral pose and sets
+``finished``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+
+from stewart_emulator.core.signals import Signal, check_performable, signal_from_dict
+from stewart_emulator.errors import ConfigError
+from stewart_emulator.ros import conversions as cv
+from stewart_emulator.ros.node_base import STREAM_QOS, Diagnostics, declare, run_node
+
+
+def signal_from_parameters(signal_text: str, scenario_path: str) -> Signal:
+    """The signal named by the node's parameters; raises ConfigError / SignalError."""
+    if scenario_path:
+        from stewart_emulator.core.scenario import load_scenario
+
+        return load_scenario(scenario_path).signal
+    if not signal_text:
+        raise ConfigError("command_node needs a 'signal' (YAML mapping) or a 'scenario' file")
+    try:
+        spec = yaml.safe_load(signal_text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"signal parameter is not valid YAML: {exc}".splitlines()[0]) from None
+    return signal_from_dict(spec, base_dir=Path.cwd())
+
+
+class CommandNode(Node):
+    def __init__(self, name: str = "command_node", signal: Signal | None = None,
+                 **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        text = declare(self, "signal", "{type: multisine, dof: heave}",
+                       "signal as a YAML mapping (core/signals.py types)")
+        scenario = declare(self, "scenario", "", "scenario YAML whose signals to play")
+        self.rate_hz = declare(self, "rate_hz", 500.0, "publish rate (Hz)", read_only=True,
+                               lo=1.0, hi=10000.0)
+        self.start_delay_s = declare(self, "start_delay_s", 1.0,
+                                     "neutral hold before the signal starts (s)", lo=0.0, hi=60.0)
+        self.loop = declare(self, "loop", False, "repeat the signal")
+        self.frame_id = declare(self, "frame_id", "platform_neutral", "setpoint frame")
+        self.wait_for = declare(self, "wait_for_subscribers", 0,
+                                "start only once this many subscribers are matched", lo=0,
+                                hi=100)
+        self.signal = signal if signal is not None else signal_from_parameters(text, scenario)
+        check_performable(self.signal)
+        self.finished = False
+        self.published = 0
+        self._pub = self.create_publisher(PoseStamped, "/stewart/setpoint", STREAM_QOS)
+        self._t0: float | None = None
+        self._k = 0
+        self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
+        self._diag = Diagnostics(self, "stewart_emulator: command_node", lambda: {
+            "signal": self.signal.describe(), "published": self.published,
+            "finished": self.finished})
+        self.get_logger().info(f"commanding {self.signal.describe()} "
+                               f"({self.signal.duration_s:.1f} s) at {self.rate_hz:g} Hz")
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    @property
+    def signal_start_s(self) -> float:
+        """Stamp (s) at which the signal's t = 0 is commanded (None before the start)."""
+        return None if self._t0 is None else self._t0 + self.start_delay_s
+
+    def _on_tick(self) -> None:
+        now = self._now_s()
+        if self._t0 is None:
+            if self._pub.get_subscription_count() < self.wait_for:
+                return
+            self._t0 = now
+        due = int(np.floor((now - self._t0) * self.rate_hz + 1e-9)) - self._k + 1
+        if due <= 0:
+            return
+        ks = self._k + np.arange(due)
+        self._k += due
+        t = self._t0 + ks / self.rate_hz
+        ts = t - self.signal_start_s
+        if self.loop:
+            ts = np.where(ts > 0, np.mod(ts, self.signal.duration_s), ts)
+        poses = self.signal.sample(np.clip(ts, 0.0, None)) * (ts >= 0)[:, None]
+        poses[ts > self.signal.duration_s] = 0.0
+        for ti, pose in zip(t, poses):
+            self._pub.publish(cv.pose_to_msg(float(ti), pose, self.frame_id))
+            self.published += 1
+        if not self.loop and ts[-1] > self.signal.duration_s and not self.finished:
+            self.finished = True
+            self.get_logger().info("signal finished; holding neutral")
+
+
+def main(args=None) -> int:
+    return run_node(CommandNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

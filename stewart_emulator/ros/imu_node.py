@@ -1,0 +1,85 @@
+"""imu_node: what an IMU on the host cabin measures.
+
+Subscribes the emulated platform motion (``/stewart/platform/{pose,twist,accel}``), applies the
+host motion stage (``host``: preset ``srs`` or ``none``) and the sensor profile (``profile``:
+``mpi_imu``, ``srs_imu``, ``ideal``), and publishes ``sensor_msgs/Imu`` on ``/stewart/imu/data``
+at ``rate_hz`` (frame ``imu_link``): specific force with gravity (+9.81 m/s^2 on z at rest) and
+body angular rate.  A profile with a raw output (``srs_imu``) also publishes
+``/stewart/imu/raw``.  Samples are computed ``input_lag_s`` behind the clock so that the
+platform samples they need have arrived; stamps are the time each value holds for.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
+from rclpy.node import Node
+from sensor_msgs.msg import Imu
+
+from stewart_emulator.core.imu import VirtualImu, host_model, profile
+from stewart_emulator.core.model import Model
+from stewart_emulator.ros import conversions as cv
+from stewart_emulator.ros.node_base import STREAM_QOS, Diagnostics, declare, run_node
+
+
+class ImuNode(Node):
+    def __init__(self, name: str = "imu_node", host: Model | None = None, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        host_name = declare(self, "host", "srs", "host motion preset: srs or none",
+                            read_only=True)
+        prof = profile(declare(self, "profile", "mpi_imu", "mpi_imu, srs_imu or ideal",
+                               read_only=True))
+        self.rate_hz = declare(self, "rate_hz", 500.0, "output rate (Hz)", read_only=True,
+                               lo=1.0, hi=10000.0)
+        seed = declare(self, "seed", 1, "noise seed", read_only=True, lo=0, hi=2**31 - 1)
+        self.input_lag_s = declare(self, "input_lag_s", 0.005,
+                                   "how far behind the clock samples are computed (s)",
+                                   read_only=True, lo=0.0, hi=1.0)
+        self.frame_id = declare(self, "frame_id", "imu_link", "IMU frame", read_only=True)
+        host_m = host if host is not None else host_model(host_name)
+        self.imus = {"data": VirtualImu(host_m, prof, self.rate_hz, seed)}
+        if prof.has_raw:
+            self.imus["raw"] = VirtualImu(host_m, prof, self.rate_hz, seed + 1, raw=True)
+        self._var = (prof.accel_noise_m_s2 ** 2, prof.gyro_noise_rad_s ** 2)
+        self._pubs = {k: self.create_publisher(Imu, f"/stewart/imu/{k}", STREAM_QOS)
+                      for k in self.imus}
+        self.published = {k: 0 for k in self.imus}
+        t0 = self._now_s() - self.input_lag_s
+        for imu in self.imus.values():
+            imu.start(t0)
+        for kind, typ in (("pose", PoseStamped), ("twist", TwistStamped),
+                          ("accel", AccelStamped)):
+            self.create_subscription(typ, f"/stewart/platform/{kind}",
+                                     lambda m, k=kind: self._on_platform(k, m), STREAM_QOS)
+        self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
+        self._diag = Diagnostics(self, "stewart_emulator: imu_node", lambda: {
+            "profile": prof.name, "host": host_m.describe(), **{
+                f"published_{k}": v for k, v in self.published.items()}})
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_platform(self, kind: str, msg) -> None:
+        if kind == "pose":
+            t_s, vals, _ = cv.msg_to_pose(msg)
+        elif kind == "twist":
+            t_s, vals = cv.vec6_from_twist(msg)
+        else:
+            t_s, vals = cv.vec6_from_accel(msg)
+        for imu in self.imus.values():
+            imu.push_platform(kind, t_s, vals)
+
+    def _on_tick(self) -> None:
+        t = self._now_s() - self.input_lag_s
+        for key, imu in self.imus.items():
+            for s in imu.advance_to(t):
+                self._pubs[key].publish(cv.imu_to_msg(s.t_s, s.specific_force, s.rate, s.quat,
+                                                      self.frame_id, *self._var))
+                self.published[key] += 1
+
+
+def main(args=None) -> int:
+    return run_node(ImuNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

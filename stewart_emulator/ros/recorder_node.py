@@ -1,0 +1,95 @@
+"""recorder_node: records topics to a rosbag2 MCAP bag (readable by rosbags and ``ros2 bag``).
+
+Parameters: ``output`` (bag directory, must not exist), ``topics`` (names to record; types are
+taken from the graph as publishers appear), ``all`` (also record every other topic that
+appears).  Messages are stored as received (serialised, log time = receive time), through
+raw subscriptions: nothing is deserialised.  The bag is flushed every 0.5 s, so after a
+SIGKILL everything up to about the last second is readable.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from stewart_emulator.errors import ConfigError
+from stewart_emulator.io.bag import BagWriter
+from stewart_emulator.ros.node_base import Diagnostics, declare, run_node
+
+DEFAULT_TOPICS = ["/stewart/setpoint", "/stewart/platform/pose", "/stewart/platform/twist",
+                  "/stewart/platform/accel", "/stewart/imu/data", "/stewart/imu/raw",
+                  "/diagnostics"]
+RECORD_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE,
+                        history=HistoryPolicy.KEEP_LAST)
+
+
+def message_class(type_name: str):
+    """``pkg/msg/Type`` -> the generated Python class; ConfigError if it is not installed."""
+    try:
+        pkg, kind, name = type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError):
+        raise ConfigError(f"message type {type_name} is not available here") from None
+
+
+class RecorderNode(Node):
+    def __init__(self, name: str = "recorder_node", **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        out = declare(self, "output", "", "bag directory to create", read_only=True)
+        self.wanted = list(declare(self, "topics", DEFAULT_TOPICS, "topics to record",
+                                   read_only=True))
+        self.record_all = declare(self, "all", False, "record every topic that appears",
+                                  read_only=True)
+        if not out:
+            raise ConfigError("recorder_node needs an 'output' bag directory")
+        self.writer = BagWriter(out)
+        self.received: dict[str, int] = {}
+        self._subs = {}
+        self._closed = False
+        self._discover()
+        self._timer = self.create_timer(0.2, self._discover)
+        self._diag = Diagnostics(self, "stewart_emulator: recorder_node",
+                                 lambda: {f"recorded {k}": v for k, v in self.received.items()})
+
+    @property
+    def subscribed(self) -> set[str]:
+        return set(self._subs)
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or not types:
+                continue
+            if topic not in self.wanted and not (self.record_all and topic != "/rosout"):
+                continue
+            try:
+                cls = message_class(types[0])
+            except ConfigError as exc:
+                self.get_logger().warning(f"not recording {topic}: {exc}")
+                self._subs[topic] = None
+                continue
+            self.writer.add_topic(topic, types[0])
+            self.received[topic] = 0
+            self._subs[topic] = self.create_subscription(
+                cls, topic, lambda data, t=topic: self._on_msg(t, data), RECORD_QOS, raw=True)
+
+    def _on_msg(self, topic: str, data: bytes) -> None:
+        if self._closed:
+            return
+        self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        self.received[topic] += 1
+
+    def close(self) -> None:
+        """Finish the bag (summary and metadata.yaml)."""
+        if not self._closed:
+            self._closed = True
+            self.writer.close()
+
+
+def main(args=None) -> int:
+    return run_node(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,106 @@
+"""The in-process pipeline: real rclpy nodes on one executor, recorded to a bag.
+
+``command_node -> emulator_node -> imu_node``, and ``recorder_node`` on every topic, all in one
+process on a :class:`~rclpy.executors.SingleThreadedExecutor` with its own context (so tests
+can run several pipelines one after another).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from stewart_emulator.core.scenario import Scenario
+from stewart_emulator.errors import StewartError
+from stewart_emulator.ros.command_node import CommandNode
+from stewart_emulator.ros.emulator_node import EmulatorNode
+from stewart_emulator.ros.imu_node import ImuNode
+from stewart_emulator.ros.recorder_node import RecorderNode
+
+PIPELINE_TOPICS = ["/stewart/setpoint", "/stewart/platform/pose", "/stewart/platform/twist",
+                   "/stewart/platform/accel", "/stewart/imu/data"]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    bag: Path
+    recorded: dict[str, int]
+    wall_s: float
+    emulator_stats: dict
+    diagnostics: dict = field(default_factory=dict)
+
+
+def _params(**kw) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
+                 discovery_timeout_s: float = 10.0, progress=None) -> RunResult:
+    """Run ``sc`` in real time and record it to the bag directory ``bag``.
+
+    ``progress`` (optional) is called with the fraction done about once a second.
+    """
+    bag = Path(bag)
+    ctx = rclpy.Context()
+    if domain_id is None and "ROS_DOMAIN_ID" in os.environ:
+        domain_id = int(os.environ["ROS_DOMAIN_ID"])
+    rclpy.init(context=ctx, domain_id=domain_id)
+    ex = SingleThreadedExecutor(context=ctx)
+    nodes = []
+    try:
+        rec = RecorderNode(context=ctx, parameter_overrides=_params(
+            output=str(bag), topics=PIPELINE_TOPICS + ["/stewart/imu/raw", "/diagnostics"]))
+        nodes.append(rec)
+        emu = EmulatorNode(context=ctx, model=sc.model,
+                           parameter_overrides=_params(rate_hz=float(sc.rate_hz)))
+        imu = ImuNode(context=ctx, host=sc.host, parameter_overrides=_params(
+            profile=sc.imu.name, rate_hz=float(sc.imu_rate_hz), seed=int(sc.imu_seed)))
+        cmd = CommandNode(context=ctx, signal=sc.signal, parameter_overrides=_params(
+            rate_hz=float(sc.command_rate_hz), start_delay_s=float(sc.lead_s),
+            wait_for_subscribers=2))
+        nodes += [emu, imu, cmd]
+        for n in nodes:
+            ex.add_node(n)
+        _wait_for_recorder(ex, rec, discovery_timeout_s)
+        t_start = time.monotonic()
+        t_end = None
+        last_progress = 0.0
+        while True:
+            ex.spin_once(timeout_sec=0.005)
+            now = time.monotonic()
+            if cmd.finished and t_end is None:
+                t_end = now + sc.tail_s
+            if t_end is not None and now >= t_end:
+                break
+            if progress is not None and now - last_progress > 1.0:
+                last_progress = now
+                progress(min(1.0, (now - t_start) / max(sc.duration_s, 1e-9)))
+        wall = time.monotonic() - t_start
+        stats = dict(emu._diag_values())
+        rec.close()
+        return RunResult(bag, dict(rec.received), wall, stats)
+    finally:
+        for n in nodes:
+            close = getattr(n, "close", None)
+            if callable(close):
+                close()
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)
+
+
+def _wait_for_recorder(ex, rec: RecorderNode, timeout_s: float) -> None:
+    need = set(PIPELINE_TOPICS) - {"/stewart/setpoint"}
+    t0 = time.monotonic()
+    while not need <= rec.subscribed:
+        ex.spin_once(timeout_sec=0.01)
+        if time.monotonic() - t0 > timeout_s:
+            missing = ", ".join(sorted(need - rec.subscribed))
+            raise StewartError(f"recorder did not see {missing} within {timeout_s:g} s")
