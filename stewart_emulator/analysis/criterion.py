@@ -18,10 +18,6 @@ import yaml
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.errors import ConfigError
 
-CRITERIA_DIRS = (
-    Path(__file__).resolve().parents[2] / "config" / "criteria",
-    Path(__file__).resolve().parents[1] / "config" / "criteria",
-)
 DEFAULT_CRITERION = "advani_hosman.yaml"
 
 
@@ -149,13 +145,9 @@ class CriterionResult:
 def load_criterion(path: str | Path | None = None) -> Criterion:
     """Load a criterion YAML (default: ``config/criteria/advani_hosman.yaml``)."""
     if path is None:
-        for d in CRITERIA_DIRS:
-            if (d / DEFAULT_CRITERION).is_file():
-                path = d / DEFAULT_CRITERION
-                break
-        else:
-            raise ConfigError(f"criterion file {DEFAULT_CRITERION} not found in "
-                              + ", ".join(str(d) for d in CRITERIA_DIRS))
+        from stewart_emulator.resources import config_path
+
+        path = config_path("criteria", DEFAULT_CRITERION)
     p = Path(path)
     try:
         data = yaml.safe_load(p.read_text())

@@ -421,9 +421,11 @@ def line_coefficients(t_s: np.ndarray, x: np.ndarray, freq_hz: np.ndarray, t0_s:
         if tau.shape[0] < 2 * m + 4:
             continue
         ph = np.outer(tau, w)
-        a = np.hstack([np.ones((tau.shape[0], 1)), (tau - 0.5 * period_s)[:, None],
+        a = np.hstack([np.ones((tau.shape[0], 1)), (tau / period_s - 0.5)[:, None],
                        np.cos(ph), np.sin(ph)])
-        coef = np.linalg.lstsq(a, x[sl], rcond=None)[0]
+        # Over a whole period the columns are nearly orthogonal: normal equations are well
+        # conditioned and much faster than an SVD-based solve.
+        coef = np.linalg.solve(a.T @ a, a.T @ x[sl])
         out[p] = coef[2:2 + m] - 1j * coef[2 + m:]
     return out
 
@@ -514,7 +516,9 @@ def estimate_describing_function(
     Returns
     -------
     DescribingFunction : with 95% intervals, coherence, standard errors and the noise ratio.
-        ``extra`` holds ``harmonic``, ``t0_s``, ``line_db``, ``floor_ci`` and the
+        ``extra`` holds ``harmonic``, ``t0_s``, ``line_db``, ``u_coef`` / ``y_coef`` (mean
+        complex line amplitudes of input and output in their own domains, phase referred to
+        the start of each period) and the
         acceleration-domain output ``spectrum_freq_hz`` / ``spectrum_power`` /
         ``spectrum_excited`` (for distortion analyses).
 
@@ -588,7 +592,8 @@ def _assemble(dof, f, cu, cy, noise, exc, t0, in_dom, out_dom, dom, confidence):
              "ci_method": "t over periods" if p >= 2 else "noise floor",
              "spectrum_freq_hz": noise.spectrum_freq_hz,
              "spectrum_power": noise.spectrum_power, "spectrum_excited": noise.excited,
-             "input_domain": in_dom, "output_domain": out_dom}
+             "input_domain": in_dom, "output_domain": out_dom,
+             "u_coef": u_mean, "y_coef": y_mean}
     return DescribingFunction(
         dof=dof, freq_hz=f, response=h, per_period=h_p, gain_ci95=gain_ci,
         phase_ci95_deg=np.stack([phase - half, phase + half], axis=1), coherence=coherence,

@@ -1,0 +1,82 @@
+"""``stewart-emulator characterize MODEL.yaml [--json OUT]``: the paper's Table 4 procedure.
+
+Simulates the model on the describing-function test signals (a multisine in the acceleration
+domain, one DOF at a time) and fits ``1 / (t_b s + 1) e^{-tau s}`` per DOF.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from stewart_emulator.core.dofs import DOFS, dof_index
+
+COMMAND = "characterize"
+HELP = ("simulate a model on the describing-function test signals in every DOF and fit a "
+        "first order plus delay per DOF (the paper's Table 4)")
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", help="model YAML file")
+    p.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT ('-': stdout)")
+    p.add_argument("--dof", action="append", choices=DOFS, help="DOF to characterize "
+                   "(repeatable; default: all six)")
+    p.add_argument("--rate", type=float, default=500.0, help="simulation rate in Hz "
+                   "(default: 500)")
+    p.add_argument("--periods", type=int, default=3, help="whole periods of the 10 s "
+                   "multisine (default: 3)")
+    p.add_argument("--report", metavar="DIR", help="write an HTML report (Bode plot, table)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from stewart_emulator.analysis.characterize import characterize_model
+    from stewart_emulator.core.model import Model
+    from stewart_emulator.errors import ConfigError
+
+    model = Model.load(args.model)
+    if not args.rate > 0 or args.periods < 1:
+        raise ConfigError("--rate must be positive and --periods at least 1")
+    dofs = tuple(args.dof) if args.dof else DOFS
+    for d in dofs:
+        dof_index(d)
+    res = characterize_model(model, dofs=dofs, rate_hz=args.rate, n_periods=args.periods)
+    doc = res.to_json()
+    _print_table(doc)
+    if args.json:
+        text = json.dumps(doc, indent=2)
+        if args.json == "-":
+            print(text)
+        else:
+            Path(args.json).write_text(text + "\n")
+    if args.report:
+        _report(res, args.report)
+    return 0
+
+
+def _print_table(doc: dict) -> None:
+    print(f"model {doc['model']}: first order + delay per DOF ({doc['signal']})",
+          file=sys.stderr)
+    print(f"{'dof':>6} {'t_b (ms)':>10} {'95% CI':>18} {'tau (ms)':>10} {'95% CI':>18}",
+          file=sys.stderr)
+    for d, r in doc["dofs"].items():
+        tb, tau = r["t_b_ci95"], r["tau_ci95"]
+        print(f"{d:>6} {1e3 * r['t_b_s']:10.3f} [{1e3 * tb[0]:7.3f}, {1e3 * tb[1]:7.3f}] "
+              f"{1e3 * r['tau_s']:10.2f} [{1e3 * tau[0]:7.2f}, {1e3 * tau[1]:7.2f}]",
+              file=sys.stderr)
+
+
+def _report(res, out_dir: str) -> None:
+    from stewart_emulator.analysis.report import html_table, write_html
+
+    rows = [{"dof": d, "t_b (ms)": 1e3 * c.fit.t_b_s, "tau (ms)": 1e3 * c.fit.tau_s,
+             "t_b 95% (ms)": [1e3 * x for x in c.fit.t_b_ci95],
+             "tau 95% (ms)": [1e3 * x for x in c.fit.tau_ci95],
+             "rms gain (dB)": c.fit.rms_gain_db, "rms phase (deg)": c.fit.rms_phase_deg}
+            for d, c in res.dofs.items()]
+    path = write_html(out_dir, f"characterize {res.model_name}",
+                      {"bode_all_dofs": res.plot_bode()},
+                      [html_table(rows, "first order + delay per DOF (paper Table 4)")],
+                      [res.signal])
+    print(f"report {path}", file=sys.stderr)
