@@ -104,7 +104,9 @@ class ClosedLoopPlatform:
         self.kd = params.control.kd_n_s_m
         self.ks = params.control.ks
         self.m = self.body.m
-        self.mg = self.m * params.inertial.gravity_m_s2
+        self.g = params.inertial.gravity_m_s2
+        self.mg = self.m * self.g
+        self.r = self.body.r.tolist()
 
     def legs(self, z6: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Leg lengths (6,), unit vectors (6, 3), rotational Jacobian part (6, 3), ``T``."""
@@ -124,18 +126,17 @@ class ClosedLoopPlatform:
     def rhs(self, z: np.ndarray, ref_len: np.ndarray, ref_rate: np.ndarray) -> np.ndarray:
         """``dz/dt`` (12,) of the closed loop."""
         length, n, jr, t = self.legs(z)
-        v, w = z[6:9], z[9:12]
-        f = self.kp * (ref_len - length) + self.kd * (ref_rate - n @ v - jr @ w)
-        body = self.body
-        g_body = -body.inertial.gravity_m_s2 * t[2]
-        residual_g = 1.0 - self.ks  # the static-force feedback cancels Ks of gravity
-        lin = n.T @ f - m_t_cross(t, self.m, w, body.r)
-        lin[2] -= residual_g * self.mg
-        rot = jr.T @ f - np.cross(w, body.i_ugp @ w) + residual_g * self.m * np.cross(body.r,
-                                                                                       g_body)
+        f = self.kp * (ref_len - length) + self.kd * (ref_rate - n @ z[6:9] - jr @ z[9:12])
+        w = z[9:12].tolist()
+        body, res = self.body, 1.0 - self.ks  # the static-force feedback cancels Ks of G
+        lin = n.T @ f - self.m * (t @ _cross(w, _cross(w, self.r).tolist()))
+        lin[2] -= res * self.mg
+        g_body = (-self.g * t[2]).tolist()
+        rot = jr.T @ f - _cross(w, (body.i_ugp @ z[9:12]).tolist()) + \
+            (res * self.m) * _cross(self.r, g_body)
         y = body.m_body_inv @ np.concatenate([t.T @ lin, rot])
-        eta_dot = _euler_rate_matrix(z[3], z[4]) @ w
-        return np.concatenate([v, eta_dot, t @ y[:3], y[3:]])
+        eta_dot = _euler_rate_matrix(z[3], z[4]) @ z[9:12]
+        return np.concatenate([z[6:9], eta_dot, t @ y[:3], y[3:]])
 
     def leg_forces(self, z: np.ndarray, ref_len: np.ndarray, ref_rate: np.ndarray) -> np.ndarray:
         """Total leg forces (6,) (N): PD part plus the static-force feedback."""
@@ -145,9 +146,10 @@ class ClosedLoopPlatform:
         return pd + self.ks * np.linalg.solve(jac.T, self.body.gravity_vector(z[:6]))
 
 
-def m_t_cross(t: np.ndarray, m: float, w: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Centripetal force term ``m T (w x (w x r))`` (3,) (N)."""
-    return m * (t @ np.cross(w, np.cross(w, r)))
+def _cross(a: list[float], b: list[float]) -> np.ndarray:
+    """``a x b`` (3,) for plain 3-sequences (much faster than numpy.cross on one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
 
 
 # --- equilibrium, linearisation, discretisation ---------------------------------------------
@@ -240,7 +242,7 @@ def discretise(params: PlatformParams, h_s: float) -> Discretisation:
     big = np.zeros((2 * n + m + m, 2 * n + m + m))
     big[:n, :n] = lin.a
     big[:n, n:n + m] = lin.b
-    big[n + m:n + 2 * m, n:n + m] = np.eye(m)  # d(u)/dt = w (first-order hold)
+    big[n:n + m, n + m:n + 2 * m] = np.eye(m)  # d(u)/dt = w (first-order hold)
     big[:n, n + 2 * m:] = np.eye(n)  # integral of e^{As} for the remainder
     e = linalg.expm(big * h_s)
     expa, g1 = e[:n, :n], e[:n, n:n + m]
@@ -271,6 +273,12 @@ class LegLimiter:
 
     def apply(self, l_cmd: np.ndarray, ld_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         """Limited (length, velocity) references (6,) and whether any limit acted."""
+        if (l_cmd.min() - self.l_min.max() >= 0 and l_cmd.max() - self.l_max.min() <= 0
+                and np.abs(ld_cmd).max() <= self.v_max
+                and np.abs(l_cmd - self.r).max() <= self.dr_max
+                and np.abs(ld_cmd - self.rd).max() <= self.dv_max):
+            self.r, self.rd = l_cmd, ld_cmd
+            return l_cmd, ld_cmd, False
         target = np.clip(l_cmd, self.l_min, self.l_max)
         at_end = target != l_cmd
         v_target = np.where(at_end, 0.0, np.clip(ld_cmd, -self.v_max, self.v_max))
