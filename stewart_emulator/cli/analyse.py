@@ -1,0 +1,122 @@
+"""``stewart-emulator analyse BAG``: describing functions with uncertainty, fits and plots.
+
+Defaults: input ``/stewart/setpoint``; output ``/stewart/imu/data`` when the bag has it, else
+``/stewart/platform/pose``; DOF = the one most excited in the input.  The output is converted
+to a derivative domain by its message type (IMU: acceleration less gravity in the neutral
+frame for translations, Euler-angle rates for rotations; pose: position), and each line is
+referred back to the input's domain analytically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from stewart_emulator.core.dofs import DOFS
+
+COMMAND = "analyse"
+HELP = ("describing functions of a recorded test with 95% intervals, delay and first-order "
+        "fits, Bode and Nichols plots")
+
+DEFAULT_INPUT = "/stewart/setpoint"
+DEFAULT_OUTPUTS = ("/stewart/imu/data", "/stewart/platform/pose")
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("bag", help="rosbag2 directory or .mcap file")
+    p.add_argument("--input-topic", default=None, help=f"default {DEFAULT_INPUT}")
+    p.add_argument("--output-topic", default=None, help="default /stewart/imu/data if "
+                   "recorded, else /stewart/platform/pose")
+    p.add_argument("--dof", choices=DOFS, help="default: the DOF most excited in the input")
+    p.add_argument("--json", metavar="OUT", help="write the results as JSON ('-': stdout)")
+    p.add_argument("--report", metavar="DIR", help="write an HTML report with plots to DIR")
+    p.add_argument("--fb-hz", type=float, default=None, help="break frequency held in the "
+                   "delay fit (default: from --model, else fitted)")
+    p.add_argument("--model", metavar="M", help="model YAML: overlay, and fb for the delay fit")
+    p.add_argument("--period-s", type=float, default=None, help="test-signal period (default: "
+                   "found from the input spectrum)")
+    p.add_argument("--skip-periods", type=int, default=0, help="whole periods to drop at the "
+                   "start (default 0; a start-up transient is dropped automatically)")
+    p.add_argument("--criterion", metavar="YAML", help="motion-fidelity criterion (default: "
+                   "config/criteria/advani_hosman.yaml)")
+
+
+def load_signals(bag: str, input_topic: str | None, output_topic: str | None,
+                 dof: str | None):
+    """Read the bag and return ``(inp, out, dof, in_domain, out_domain, meta)``."""
+    from stewart_emulator.analysis.describing import dof_signal, most_excited_dof
+    from stewart_emulator.errors import BagFormatError
+    from stewart_emulator.io.bag import list_topics, read_topic
+
+    topics = list_topics(bag)
+    in_topic = input_topic or DEFAULT_INPUT
+    out_topic = output_topic or next((t for t in DEFAULT_OUTPUTS if t in topics), None)
+    for name, t in (("input", in_topic), ("output", out_topic)):
+        if t is None or t not in topics:
+            raise BagFormatError(f"{bag}: no {name} topic {t or ' '.join(DEFAULT_OUTPUTS)} "
+                                 f"(topics: {', '.join(sorted(topics)) or 'none'})")
+    inp = read_topic(bag, in_topic)
+    out = read_topic(bag, out_topic)
+    dof = dof or most_excited_dof(inp)
+    t_in, x_in, d_in = dof_signal(inp, dof)
+    t_out, x_out, d_out = dof_signal(out, dof)
+    meta = {"bag": str(bag), "input_topic": in_topic, "output_topic": out_topic,
+            "input_domain": d_in, "output_domain": d_out}
+    return (t_in, x_in), (t_out, x_out), dof, d_in, d_out, meta
+
+
+def run(args: argparse.Namespace) -> int:
+    from stewart_emulator.analysis.criterion import load_criterion
+    from stewart_emulator.analysis.report import run_analysis, write_report
+    from stewart_emulator.core.model import Model
+    from stewart_emulator.errors import ConfigError
+
+    if args.fb_hz is not None and not (args.fb_hz > 0 and math.isfinite(args.fb_hz)):
+        raise ConfigError(f"--fb-hz must be a positive number, got {args.fb_hz}")
+    model = Model.load(args.model) if args.model else None
+    crit = load_criterion(args.criterion)
+    inp, out, dof, d_in, d_out, meta = load_signals(args.bag, args.input_topic,
+                                                    args.output_topic, args.dof)
+    res = run_analysis(inp, out, dof, d_in, d_out, fb_hz=args.fb_hz, model=model,
+                       criterion=crit, meta=meta, period_s=args.period_s,
+                       skip_periods=args.skip_periods,
+                       title=f"{dof}: {meta['output_topic']} over {meta['input_topic']}")
+    doc = res.to_json()
+    print_summary(doc)
+    if args.json:
+        text = json.dumps(doc, indent=2)
+        if args.json == "-":
+            print(text)
+        else:
+            Path(args.json).write_text(text + "\n")
+    if args.report:
+        path = write_report(res, args.report)
+        print(f"report {path}", file=sys.stderr)
+    return 0
+
+
+def print_summary(doc: dict) -> None:
+    """A readable table of the lines and fits on stderr."""
+    w = sys.stderr
+    print(f"{doc['dof']}: {doc['n_periods']} periods of {doc['period_s']:.3g} s, "
+          f"noise ratio {doc['noise_ratio']:.3g}", file=w)
+    print(f"{'f (Hz)':>8} {'gain':>8} {'95% CI':>18} {'phase':>8} {'95% CI (deg)':>18} "
+          f"{'coh':>6}", file=w)
+    for ln in doc["lines"]:
+        g, p = ln["gain_ci95"], ln["phase_ci95_deg"]
+        print(f"{ln['freq_hz']:8.3f} {ln['gain']:8.4f} [{g[0]:7.4f}, {g[1]:7.4f}] "
+              f"{ln['phase_deg']:8.2f} [{p[0]:7.2f}, {p[1]:7.2f}] {ln['coherence']:6.3f}",
+              file=w)
+    d = doc["fits"]["delay_given_fb"]
+    f = doc["fits"]["first_order_delay"]
+    print(f"delay with fb {d['fb_hz']:.3g} Hz: tau {1e3 * d['tau_s']:.1f} ms "
+          f"[{1e3 * d['ci95'][0]:.1f}, {1e3 * d['ci95'][1]:.1f}]", file=w)
+    print(f"first order + delay: t_b {1e3 * f['t_b_s']:.2f} ms, tau {1e3 * f['tau_s']:.1f} ms",
+          file=w)
+    if "criterion" in doc:
+        c = doc["criterion"]
+        print(f"{c['criterion']}: inside the best region up to "
+              f"{c['max_omega_inside_rad_s']:.3g} rad/s", file=w)
