@@ -1,0 +1,80 @@
+"""The real-time core without ROS: exactness at any rate, catch-up after stalls."""
+
+import numpy as np
+import pytest
+
+from stewart_emulator.core.emulator import Emulator
+from stewart_emulator.core.model import Model
+from stewart_emulator.core.signals import default_multisine
+
+
+def run_emulator(rate_hz, sig, model, stall_at_s=None, stall_s=0.0, cmd_rate_hz=500.0):
+    """Feed the emulator like the nodes do, with an optional stall of the callback."""
+    em = Emulator(model, rate_hz)
+    tc = np.arange(0, sig.duration_s + 0.5, 1 / cmd_rate_hz)
+    xc = sig.sample(tc)
+    em.start(0.0)
+    out, j = [], 0
+    t_call = 0.0
+    while t_call < sig.duration_s:
+        t_call += 1 / rate_hz
+        if stall_at_s is not None and stall_at_s <= t_call < stall_at_s + 1 / rate_hz:
+            t_call += stall_s
+        while j < len(tc) and tc[j] <= t_call:
+            em.push_setpoint(tc[j], xc[j])
+            j += 1
+        out += em.advance_to(t_call)
+    return em, tc, xc, out
+
+
+def line_response(t_s, x, f_hz):
+    return np.sum(x * np.exp(-2j * np.pi * f_hz * t_s)) / len(t_s)
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 500.0, 1000.0])
+def test_emulator_matches_eq9_at_any_rate(rate_hz):
+    sig = default_multisine("heave", period_s=10.0, n_periods=2, fade_s=1.0)
+    model = Model.reduced(5.0, 0.035)
+    _, tc, xc, out = run_emulator(rate_hz, sig, model)
+    ts = np.array([o.t_s for o in out])
+    y = np.array([o.pos[2] for o in out])
+    w0 = sig.measurement_window_s[0] + sig.period_s  # skip the first period (settling)
+    w1 = w0 + sig.period_s
+    so, si = (ts >= w0) & (ts < w1 - 1e-9), (tc >= w0) & (tc < w1 - 1e-9)
+    for f in sig.freq_hz:
+        h = line_response(ts[so], y[so], f) / line_response(tc[si], xc[si, 2], f)
+        h_true = model.frequency_response([f], "heave")[0]
+        assert abs(20 * np.log10(abs(h / h_true))) < 0.05, f
+        assert abs(np.degrees(np.angle(h / h_true))) < 0.2, f
+
+
+def test_stall_loses_no_model_time_and_no_delay_shift():
+    sig = default_multisine("pitch", period_s=10.0, n_periods=1, fade_s=1.0)
+    model = Model.reduced(5.0, 0.035)
+    em, tc, xc, out = run_emulator(500.0, sig, model, stall_at_s=5.0, stall_s=0.05)
+    ts = np.array([o.t_s for o in out])
+    assert np.allclose(np.diff(ts), 0.002, atol=1e-9)  # every tick, no gap
+    assert em.stats.max_catchup_ticks >= 25
+    ref = Emulator(model, 500.0)
+    _, _, _, out_ref = run_emulator(500.0, sig, model)
+    y = np.array([o.pos[4] for o in out])
+    y_ref = np.array([o.pos[4] for o in out_ref])[: len(y)]
+    assert np.max(np.abs(y - y_ref)) < 1e-12
+    del ref
+
+
+def test_underrun_holds_latest_setpoint():
+    em = Emulator(Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]}), 100)
+    em.start(0.0)
+    em.push_setpoint(0.0, np.ones(6))
+    out = em.advance_to(0.05)
+    assert np.allclose(out[-1].pos, 1.0)
+    assert em.stats.underruns > 0
+
+
+def test_resync_after_long_suspension():
+    em = Emulator(Model.reduced(5.0, 0.0), 100, max_catchup_s=1.0)
+    em.start(0.0)
+    em.advance_to(0.5)
+    out = em.advance_to(100.0)
+    assert len(out) == 1 and em.stats.resyncs == 1
