@@ -73,8 +73,9 @@ def fit_first_order_delay(freq_hz: np.ndarray, response: np.ndarray,
 
     phase = -np.unwrap(np.angle(h))
     tau0 = float(np.polyfit(2 * np.pi * f, phase, 1)[0])
-    sol = optimize.least_squares(residual, x0=[0.005, max(tau0 - 0.005, 0.0), 1.0],
-                                 bounds=([0.0, 0.0, 0.5], [1.0, 1.0, 2.0]),
+    x0, lo, hi = [0.005, max(tau0 - 0.005, 0.0), 1.0], [0.0, 0.0, 0.5], [1.0, 1.0, 2.0]
+    n = 3 if free_gain else 2
+    sol = optimize.least_squares(residual, x0=x0[:n], bounds=(lo[:n], hi[:n]),
                                  xtol=1e-15, ftol=1e-15, gtol=1e-15)
     rms = float(np.sqrt(np.mean(sol.fun**2) * 2))
     gain = float(sol.x[2]) if free_gain else 1.0

@@ -17,8 +17,8 @@ from stewart_emulator.core.frames import body_rates_to_euler, euler_rates_to_bod
 from stewart_emulator.core.geometry import MPI_PARAMS, Limits, PlatformGeometry
 from stewart_emulator.errors import KinematicsError
 
-#: Largest condition number of the Jacobian accepted before a pose counts as singular.
-MAX_JACOBIAN_COND = 1e8
+#: Largest Newton update (m or rad) accepted; a larger one means a (near-)singular Jacobian.
+MAX_NEWTON_STEP = 1.0
 
 
 def rotation_matrix(rpy: np.ndarray) -> np.ndarray:
@@ -115,6 +115,7 @@ class Kinematics:
         self.base = geometry.base_array()
         self.cabin = geometry.cabin_array()
         self.ugp0 = geometry.neutral_ugp_m()
+        self._cabin_skew = skew(self.cabin)
         self.l0 = geometry.neutral_leg_lengths_m()
         self.l_min = self.l0 - 0.5 * limits.stroke_m
         self.l_max = self.l0 + 0.5 * limits.stroke_m
@@ -152,7 +153,7 @@ class Kinematics:
     def _jacobian_from(self, legs: np.ndarray, t: np.ndarray) -> np.ndarray:
         n = legs / np.linalg.norm(legs, axis=-1, keepdims=True)
         n_body = n @ t  # rows T^T n_i
-        return np.concatenate([n, np.cross(self.cabin, n_body)], axis=-1)
+        return np.concatenate([n, np.einsum("ijk,...ik->...ij", self._cabin_skew, n_body)], -1)
 
     def jacobian(self, pose: np.ndarray) -> np.ndarray:
         """Eq. 4 Jacobian (..., 6, 6): leg velocities = J @ [c_dot, p, q, r].
@@ -192,18 +193,20 @@ class Kinematics:
 
     # -- forward kinematics ----------------------------------------------------------------
     def newton_update(self, pose: np.ndarray, lengths_m: np.ndarray) -> tuple[np.ndarray, ...]:
-        """One Eq. 5 update on poses (..., 6): returns (new pose, mismatch before, J).
+        """One Eq. 5 update on poses (..., 6): returns (new pose, mismatch before it).
 
         The body-rate step ``J^-1 (l_meas - l(x))`` is mapped to Euler angles with the
         Euler-rate matrix at the current pose.
         """
         legs, t = self.leg_vectors(pose)
         mismatch = lengths_m - np.linalg.norm(legs, axis=-1)
-        jac = self._jacobian_from(legs, t)
-        step = np.linalg.solve(jac, mismatch[..., None])[..., 0]
+        return self._step(pose, legs, t, mismatch), mismatch
+
+    def _step(self, pose: np.ndarray, legs: np.ndarray, t: np.ndarray,
+              mismatch: np.ndarray) -> np.ndarray:
+        step = np.linalg.solve(self._jacobian_from(legs, t), mismatch[..., None])[..., 0]
         ang = body_rates_to_euler(pose[..., 3:], step[..., 3:])
-        return np.concatenate([pose[..., :3] + step[..., :3], pose[..., 3:] + ang], -1), \
-            mismatch, jac
+        return np.concatenate([pose[..., :3] + step[..., :3], pose[..., 3:] + ang], -1)
 
     def forward(self, lengths_m: np.ndarray, guess: np.ndarray | None = None,
                 tol_m: float = 1e-6, max_iter: int = 10) -> FKResult:
@@ -221,14 +224,20 @@ class Kinematics:
                                   f"{lengths_m!r}")
         pose = np.zeros(6) if guess is None else np.asarray(guess, dtype=float).copy()
         for it in range(max_iter + 1):
-            residual = float(np.max(np.abs(lengths_m - self.leg_lengths(pose))))
+            legs, t = self.leg_vectors(pose)
+            mismatch = lengths_m - np.sqrt(np.einsum("ij,ij->i", legs, legs))
+            residual = float(np.max(np.abs(mismatch)))
             if residual <= tol_m:
                 return FKResult(pose, it, residual)
             if it == max_iter:
                 break
-            new, _, jac = self.newton_update(pose, lengths_m)
-            if np.linalg.cond(jac) > MAX_JACOBIAN_COND or not np.all(np.isfinite(new)):
-                raise KinematicsError(f"forward kinematics hit a singular pose near {pose}")
+            try:
+                new = self._step(pose, legs, t, mismatch)
+            except np.linalg.LinAlgError:
+                new = np.full(6, np.nan)
+            if not np.all(np.isfinite(new)) or np.max(np.abs(new - pose)) > MAX_NEWTON_STEP:
+                raise KinematicsError(f"forward kinematics hit a singular pose near "
+                                      f"{np.round(pose, 4)} (lengths {np.round(lengths_m, 4)} m)")
             pose = new
         raise KinematicsError(
             f"forward kinematics did not converge: leg mismatch {residual:.2e} m after "
@@ -276,7 +285,7 @@ class Kinematics:
         pose = np.concatenate([warm[:3] + step[:, :3], warm[3:] + ang], axis=1)
         iters = np.ones(lengths_m.shape[0], dtype=int)
         for _ in range(max_iter):
-            new, mismatch, _ = self.newton_update(pose, lengths_m)
+            new, mismatch = self.newton_update(pose, lengths_m)
             todo = np.max(np.abs(mismatch), axis=1) > tol_m
             if not np.any(todo):
                 return pose, iters

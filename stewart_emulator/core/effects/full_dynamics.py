@@ -24,7 +24,7 @@ At neutral this is the exact discretisation, so small-signal behaviour (the desc
 Table 4) is right at every rate; away from neutral the remainder carries the geometric and
 inertial nonlinearity.  Its stability does not depend on the step: for a stiff mode the
 remainder enters with weight ``Delta lambda / lambda``, the relative change of the mode over the
-workspace (well below 1), not ``h * lambda``.  Explicit schemes would need steps below 1.6 ms;
+workspace (well below 1), not ``h * lambda``.  Explicit Euler would need steps below 1.45 ms;
 implicit Euler would be stable but distort the fast modes at 100 Hz.  Accuracy away from neutral
 is set by the sub-step (default 1 ms: one sub-step per tick at 1 kHz, ten at 100 Hz).
 
