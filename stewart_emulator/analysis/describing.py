@@ -42,7 +42,8 @@ Method
 2. Steady part: a moving variance over one period is constant wherever the input is periodic;
    the longest run within ``steady_tol`` of its maximum holds the whole periods used.
 3. Lines: harmonics of the period whose input power (mean over the periods) is
-   ``min_line_db`` above the median of all harmonics (the input's noise floor).
+   ``min_line_db`` above the input's local noise floor (lower quartile of the neighbouring
+   harmonics).
 4. Per period and per signal, a least-squares fit of DC, a trend and the lines at the signal's
    own stamps; ``H = mean(Y) / mean(U)`` converted to one derivative domain per line.
 5. Uncertainty: the per-period ratios ``H_p`` split into the components along ``H`` (gain) and
@@ -247,10 +248,12 @@ def _spectral_peaks(x: np.ndarray, dt: float, n_deriv: int) -> tuple[np.ndarray,
 def _fundamental(freqs: np.ndarray, powers: np.ndarray, resolution_hz: float) -> float:
     """The largest f0 of which every strong peak is a whole multiple (Hz).
 
-    Candidates are the strongest (best located) peak divided by 1, 2, 3, ...; a peak may miss
-    its multiple by 0.4 frequency bins (a weak low line with few cycles is poorly located).
+    Candidates are the strongest (best located) peak divided by 1, 2, 3, ...; every peak
+    within 20 dB of the strongest must lie within 0.4 frequency bins of a multiple (weaker
+    peaks, e.g. a stroke-limited low line with few cycles in the record, are located too
+    poorly to take part; the line search after the period is found still sees them).
     """
-    strong = powers >= powers.max() * 1e-4
+    strong = powers >= powers.max() * 1e-2
     fs, ps = freqs[strong], powers[strong]
     base = float(fs[np.argmax(ps)])
     for m in range(1, 400):
@@ -265,12 +268,20 @@ def _fundamental(freqs: np.ndarray, powers: np.ndarray, resolution_hz: float) ->
 
 
 def _fit_comb(fs: np.ndarray, f0: float, tol_hz: float) -> float | None:
-    """``f0`` refitted to the peaks ``fs`` if each lies on one of its multiples, else None."""
-    for _ in range(3):
-        n = np.round(fs / f0)
-        if np.any(n < 1) or np.any(np.abs(fs - n * f0) > tol_hz):
+    """``f0`` refitted to the peaks ``fs`` if each lies on one of its multiples, else None.
+
+    Peaks are taken in ascending order and ``f0`` is refitted after each, so that the error of
+    the first guess is not multiplied up to the highest harmonics.
+    """
+    fs = np.sort(fs)
+    n_acc: list[float] = []
+    for i, fi in enumerate(fs):
+        n = round(fi / f0)
+        if n < 1 or abs(fi - n * f0) > tol_hz:
             return None
-        f0 = float(np.sum(n * fs) / np.sum(n * n))
+        n_acc.append(n)
+        nn = np.asarray(n_acc)
+        f0 = float(np.sum(nn * fs[: i + 1]) / np.sum(nn * nn))
     return f0
 
 
@@ -366,7 +377,7 @@ def find_excitation(t_s: np.ndarray, x: np.ndarray, input_domain: str = "positio
     input_domain : derivative domain of ``x``.
     period_s : known period (s); found from the spectrum when None.
     min_line_db : a harmonic is excited when its power is this far above the input noise floor
-        (the median power of all harmonics).
+        (the lower quartile of the harmonics around it, see :func:`_local_floor`).
     steady_tol : relative drop of the one-period moving variance tolerated in the steady part.
     skip_periods : whole periods to drop at the start of the steady part (system transient).
     max_freq_hz : ignore lines above this (e.g. the output's Nyquist frequency).
@@ -388,16 +399,27 @@ def find_excitation(t_s: np.ndarray, x: np.ndarray, input_domain: str = "positio
     power = np.mean(np.abs(spec) ** 2, axis=0) * (
         2 * np.pi * k_all / period) ** (2 * (2 - domain_order(input_domain)))
     power[0] = 0.0
-    floor = float(np.median(power[1:])) if power.shape[0] > 2 else 0.0
-    thr = max(floor * 10 ** (min_line_db / 10), power.max() * 1e-10)
-    k = np.flatnonzero(power > thr)
-    k = k[k >= 1]
+    cand = np.flatnonzero(power > power.max() * 1e-10)
+    cand = cand[cand >= 1]
+    floor = np.array([_local_floor(power, int(k)) for k in cand])
+    k = cand[power[cand] > floor * 10 ** (min_line_db / 10)]
     if max_freq_hz is not None:
         k = k[k / period <= max_freq_hz]
     if k.size == 0:
         raise AnalysisError("no excited line stands out of the input's noise floor")
-    line_db = 10 * np.log10(power[k] / max(floor, power.max() * 1e-30))
+    line_db = 10 * np.log10(power[k] / np.maximum(floor[np.isin(cand, k)],
+                                                  power.max() * 1e-30))
     return Excitation(period, k.astype(int), t0, n_per, line_db)
+
+
+def _local_floor(power: np.ndarray, k: int) -> float:
+    """Noise floor at harmonic ``k``: lower quartile of the harmonics around it (a window of
+    +-max(10, k/2) harmonics, ``k`` itself left out), so that a coloured floor (e.g. the
+    interpolation noise of jittered stamps, weighted up at high frequencies) is followed."""
+    half = max(10, k // 2)
+    lo, hi = max(1, k - half), min(power.shape[0], k + half + 1)
+    near = np.concatenate([power[lo:k], power[k + 1:hi]])
+    return float(np.percentile(near, 25)) if near.size else 0.0
 
 
 # --- line estimates --------------------------------------------------------------------------
