@@ -1,6 +1,7 @@
 """Benchmarks of the full Section III model and of the forward kinematics.
 
-Keys (each beside a baseline measured in the same run):
+Keys (each beside a baseline measured in the same run; per-call costs are the best of five
+batches):
 
 * ``full_step_us``: one 1 kHz tick of ``full_dynamics`` (all six DOFs) on a moving command;
   baseline ``full_rhs_us``, one evaluation of the closed-loop right-hand side (the floor of a
@@ -29,11 +30,17 @@ def _trajectory(n: int, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     return amp * (1 - np.cos(np.outer(t, w))), amp * w * np.sin(np.outer(t, w))
 
 
-def _per_call_us(fn, n: int) -> float:
-    t0 = time.perf_counter()
-    for i in range(n):
-        fn(i)
-    return (time.perf_counter() - t0) / n * 1e6
+def _per_call_us(fn, n: int, batches: int = 5) -> float:
+    """Mean cost per call (us) of ``fn(i)`` for ``i < n``: the best of ``batches`` equal
+    batches (timeit's rule: the minimum is the least disturbed by other load)."""
+    size = max(1, n // batches)
+    best = float("inf")
+    for b in range(batches):
+        t0 = time.perf_counter()
+        for i in range(b * size, (b + 1) * size):
+            fn(i)
+        best = min(best, (time.perf_counter() - t0) / size)
+    return best * 1e6
 
 
 def _step_us(rate_hz: float, n: int) -> float:

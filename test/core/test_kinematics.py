@@ -83,7 +83,8 @@ def test_jacobian_matches_finite_differences():
         pose_rate = np.concatenate([rate[:3], np.linalg.solve(
             np.stack([euler_rates_to_body(pose[3:], e) for e in np.eye(3)], axis=1), rate[3:])])
         h = 1e-6
-        fd = (KIN.leg_lengths(pose + h * pose_rate) - KIN.leg_lengths(pose - h * pose_rate)) / (2 * h)
+        fd = (KIN.leg_lengths(pose + h * pose_rate)
+              - KIN.leg_lengths(pose - h * pose_rate)) / (2 * h)
         assert np.allclose(KIN.jacobian(pose) @ rate, fd, atol=1e-8)
 
 
