@@ -150,10 +150,14 @@ class Emulator:
         tick; the grid restarts at the new time (counted in ``stats.resyncs``).
     delay_slew : largest rate of change of the effective delay (s/s) when a model change alters
         tau, so the sampled input time never jumps.
+    max_input_wait_s : a tick whose input (``t - tau``) lies beyond the newest setpoint waits
+        for it up to this long behind the clock (a stalled process catches up with exact
+        inputs); after that the newest value is held.
     """
 
     def __init__(self, model: Model, rate_hz: float = 500.0, max_substep_s: float = 0.0025,
-                 max_catchup_s: float = 2.0, delay_slew: float = 0.5) -> None:
+                 max_catchup_s: float = 2.0, delay_slew: float = 0.5,
+                 max_input_wait_s: float = 0.1) -> None:
         if not (1.0 <= rate_hz <= 10000.0):
             raise ConfigError(f"rate_hz must be in [1, 10000], got {rate_hz}")
         self.rate_hz = float(rate_hz)
@@ -161,6 +165,7 @@ class Emulator:
         self.substeps = max(1, int(np.ceil(self.dt_s / max_substep_s - 1e-9)))
         self.h_s = self.dt_s / self.substeps
         self.max_catchup_s = max_catchup_s
+        self.max_input_wait_s = max_input_wait_s
         self.delay_slew = delay_slew
         self.buffer = SetpointBuffer(horizon_s=max(2.0, float(model.delay_s().max()) + 1.0))
         self.stats = EmulatorStats()
@@ -206,7 +211,8 @@ class Emulator:
         return self.buffer.push(float(t_s), np.asarray(pose, dtype=float))
 
     def advance_to(self, now_s: float) -> list[TickOutput]:
-        """Compute every tick with stamp <= ``now_s``; returns them in order."""
+        """Compute every tick with stamp <= ``now_s`` whose input has arrived (or has been
+        waited for ``max_input_wait_s``); returns them in order."""
         if self._t0 is None:
             self.start(now_s)
         due = int(np.floor((now_s - self._t0) / self.dt_s + 1e-9)) - self._k + 1
@@ -216,10 +222,21 @@ class Emulator:
             self.stats.resyncs += 1
             self.start(now_s)
             due = 1
+        due = min(due, self._ticks_with_input(now_s, due))
         if due > 1:
             self.stats.late_callbacks += 1
             self.stats.max_catchup_ticks = max(self.stats.max_catchup_ticks, due)
         return [self._tick() for _ in range(due)]
+
+    def _ticks_with_input(self, now_s: float, due: int) -> int:
+        """How many of the ``due`` ticks may run now: those whose input time is covered by
+        the setpoints received, plus those that have waited ``max_input_wait_s``."""
+        latest = self.buffer.latest_t_s
+        tau_min = float(self._tau.min())
+        first = self._t0 + self._k * self.dt_s
+        limit = -np.inf if latest is None else latest + tau_min  # input known up to here
+        limit = max(limit, now_s - self.max_input_wait_s)  # waited long enough: hold
+        return max(0, min(due, int(np.floor((limit - first) / self.dt_s + 1e-9)) + 1))
 
     def _tick(self) -> TickOutput:
         t_end = self._t0 + self._k * self.dt_s

@@ -159,7 +159,7 @@ def _uniform_dt(t: np.ndarray) -> float:
         raise ConfigError("simulate needs at least two samples")
     d = np.diff(t)
     dt = float(np.median(d))
-    if dt <= 0 or np.max(np.abs(d - dt)) > 1e-6 * max(dt, 1e-9) + 1e-9:
+    if dt <= 0 or np.max(np.abs(d - dt)) > 1e-3 * dt:  # (epoch stamps resolve ~0.24 us)
         raise ConfigError("simulate needs uniformly spaced, increasing times")
     return dt
 

@@ -104,6 +104,8 @@ class EmulatorNode(Node):
             return
         if not self.emulator.push_setpoint(t_s, pose):
             self.rejected["stamp_not_newer"] += 1
+            return
+        self._on_tick()  # ticks that waited for this input run now, not at the next timer
 
     def _on_tick(self) -> None:
         frame = self.cfg.frame_id

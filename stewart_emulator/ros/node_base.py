@@ -14,8 +14,9 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from stewart_emulator.errors import StewartError
 
-#: Reliable, deep enough that a 50 ms stall at 1 kHz loses nothing.
-STREAM_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
+#: Reliable and deep: a writer's KEEP_LAST history drops unacknowledged samples when full, so
+#: it must hold everything published while the reader's executor is busy (1 s at 1 kHz).
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST)
 
 

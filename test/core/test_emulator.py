@@ -67,7 +67,9 @@ def test_underrun_holds_latest_setpoint():
     em = Emulator(Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]}), 100)
     em.start(0.0)
     em.push_setpoint(0.0, np.ones(6))
-    out = em.advance_to(0.05)
+    assert len(em.advance_to(0.05)) == 1  # later ticks wait for their input ...
+    out = em.advance_to(0.25)  # ... up to max_input_wait_s, then hold the newest value
+    assert [round(o.t_s, 6) for o in out] == [round(0.01 * k, 6) for k in range(1, 16)]
     assert np.allclose(out[-1].pos, 1.0)
     assert em.stats.underruns > 0
 
@@ -76,5 +78,7 @@ def test_resync_after_long_suspension():
     em = Emulator(Model.reduced(5.0, 0.0), 100, max_catchup_s=1.0)
     em.start(0.0)
     em.advance_to(0.5)
-    out = em.advance_to(100.0)
-    assert len(out) == 1 and em.stats.resyncs == 1
+    em.advance_to(100.0)
+    assert em.stats.resyncs == 1
+    out = em.advance_to(100.2)
+    assert len(out) == 11 and abs(out[0].t_s - 100.0) < 1e-9  # the grid restarted at 100 s
