@@ -1,0 +1,54 @@
+"""characterize: the paper's Table 4 procedure on models with known answers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from stewart_emulator.analysis.characterize import characterize_model
+from stewart_emulator.cli.main import main
+from stewart_emulator.core.model import Model
+from stewart_emulator.resources import config_dir
+
+
+def test_reduced_model_with_a_known_first_order_filter():
+    model = Model.from_dict({"name": "fo", "blocks": [{"effect": "lowpass", "fc_hz": 20.0},
+                                                      {"effect": "delay", "tau_s": 0.035}]})
+    res = characterize_model(model, dofs=("surge", "pitch"))
+    t_b = 1.0 / (2 * np.pi * 20.0)
+    for dof in ("surge", "pitch"):
+        c = res.dofs[dof]
+        assert c.fit.t_b_s == pytest.approx(t_b, abs=3e-4)
+        assert c.fit.tau_s == pytest.approx(0.035, abs=3e-4)
+        assert c.cross_gain_max == 0.0
+    doc = res.to_json()
+    assert set(doc["dofs"]) == {"surge", "pitch"}
+    assert {"t_b_s", "tau_s", "t_b_ci95", "tau_ci95"} <= set(doc["dofs"]["surge"])
+
+
+def test_cli_json_and_bad_input(tmp_path, capsys):
+    model = tmp_path / "m.yaml"
+    Model.reduced(10.0, 0.02).save(model)
+    out = tmp_path / "c.json"
+    assert main(["characterize", str(model), "--json", str(out), "--dof", "heave"]) == 0
+    doc = json.loads(out.read_text())
+    h = doc["dofs"]["heave"]
+    # A critically damped pair at 10 Hz looks like t_b ~ 2/(2 pi 10) with little extra delay.
+    assert 0.02 < h["t_b_s"] + h["tau_s"] < 0.06
+    assert main(["characterize", str(tmp_path / "none.yaml")]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+full = config_dir() / "models" / "mpi_full.yaml"
+
+
+@pytest.mark.skipif(not full.is_file(), reason="full model not in this build")
+def test_full_model_looks_like_table_4():
+    """Paper Table 4: tau 35 ms in every DOF, t_b 0.8 ms (heave) to 14 ms (rotations)."""
+    res = characterize_model(Model.load(full), dofs=("heave", "pitch"), rate_hz=500.0)
+    assert res.dofs["heave"].fit.tau_s == pytest.approx(0.035, abs=0.002)
+    assert res.dofs["pitch"].fit.tau_s == pytest.approx(0.035, abs=0.002)
+    assert res.dofs["heave"].fit.t_b_s < 0.004
+    assert 0.008 < res.dofs["pitch"].fit.t_b_s < 0.02

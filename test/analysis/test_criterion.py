@@ -1,0 +1,62 @@
+"""The Advani-Hosman criterion (approximate regions) and the paper's statements about Fig. 8."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stewart_emulator.analysis.criterion import Criterion, Region, load_criterion
+from stewart_emulator.analysis.describing import describing_function_from_response
+from stewart_emulator.core.model import Model
+from stewart_emulator.errors import ConfigError
+
+W_RAD_S = np.array([0.5, 1.0, 2.0, 3.0, 3.5, 5.0, 10.0, 15.0, 21.0, 25.0, 30.0, 40.0])
+
+
+def _check(model: Model):
+    f = W_RAD_S / (2 * np.pi)
+    df = describing_function_from_response("heave", f, model.frequency_response(f, "heave"))
+    return load_criterion().check(df)
+
+
+def test_shipped_file_is_marked_as_an_approximation_with_its_sources():
+    c = load_criterion()
+    assert c.approximation
+    assert "AIAA-2006-6248" in c.source and "AIAA-2007-6802" in c.source
+    assert c.regions[0].name == "high fidelity"
+
+
+def test_srs_meets_the_criterion_up_to_about_21_rad_s():
+    srs = Model.from_dict({"name": "srs", "blocks": [
+        {"effect": "delay", "tau_s": 0.024},
+        {"effect": "resonance", "freq_hz": 10.0, "damping": 0.3}]})
+    r = _check(srs)
+    assert np.all(r.inside[W_RAD_S <= 21.0])
+    assert not np.any(r.inside[W_RAD_S >= 30.0])
+    assert 2 * np.pi * r.max_freq_inside_hz == pytest.approx(21.0)
+
+
+@pytest.mark.parametrize("tau_s", [0.0, 0.024, 0.059])
+def test_1hz_platform_filter_falls_outside_above_about_3_rad_s(tau_s):
+    r = _check(Model.reduced(1.0, tau_s))
+    assert np.all(r.inside[W_RAD_S <= 2.0])
+    assert not np.any(r.inside[W_RAD_S >= 3.0])
+
+
+def test_higher_break_frequencies_stay_inside_longer():
+    reach = [_check(Model.reduced(fb, 0.024)).max_freq_inside_hz for fb in (1.0, 5.0, 10.0)]
+    assert reach[0] < reach[1] < reach[2]
+
+
+def test_polygon_membership_and_bad_files(tmp_path):
+    sq = Region("sq", np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float))
+    assert list(sq.contains(np.array([0.5, 1.5, 1.0]), np.array([0.5, 0.5, 0.5]))) == [
+        True, False, True]
+    with pytest.raises(ConfigError):
+        Criterion.from_dict({"regions": [{"polygon": [[0, 0], [1, 1]]}]})
+    p = tmp_path / "c.yaml"
+    p.write_text("regions: [{name: a, polygon: [[-10, -3], [10, -3], [10, 3], [-10, 3]]}]\n")
+    c = load_criterion(p)
+    assert not c.approximation and c.regions[0].name == "a"
+    with pytest.raises(ConfigError):
+        load_criterion(tmp_path / "missing.yaml")
