@@ -5,25 +5,44 @@ for every tick of the model grid (stamps = model time), so a late timer callback
 missed ticks rather than losing them.
 
 Parameters: ``model`` (YAML path; empty = reduced model from ``fb_hz`` and ``tau_s``),
-``fb_hz``, ``tau_s``, ``rate_hz`` (read-only), ``frame_id``.  Changes are validated (an invalid
-value is refused with a reason) and applied without a jump.
+``fb_hz``, ``tau_s``, ``rate_hz`` (read-only), ``frame_id``; safety (see ``docs/safety.md``):
+``host_pos_min``/``host_pos_max`` (6 values, m and rad), ``host_vel_max``, ``host_acc_max``,
+``watchdog_timeout_s``, ``model_ramp_s``, ``stamp_future_tol_s``, ``stamp_stale_s``,
+``max_setpoint_rate_hz``.  Changes are validated (an invalid value is refused with a reason)
+and applied without a jump.  ``/diagnostics`` carries every safety counter, at WARN while
+limiting or rejecting and at ERROR while the watchdog holds the output at neutral.
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass
 
-import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from rclpy.node import Node
 
 from stewart_emulator.core.emulator import Emulator
 from stewart_emulator.core.model import Model
-from stewart_emulator.errors import StewartError
+from stewart_emulator.core.safety import (
+    SRS_HOST_LIMITS, AxisLimits, EnvelopeConfig, GuardConfig, SafetyConfig, WatchdogConfig)
+from stewart_emulator.errors import ConfigError, StewartError
 from stewart_emulator.ros import conversions as cv
 from stewart_emulator.ros.node_base import (
     STREAM_QOS, Diagnostics, accept, declare, refuse, run_node)
+
+#: Safety parameters: name -> (default, description, lo, hi); arrays have six entries.
+SAFETY_PARAMS = {
+    "host_pos_min": (list(SRS_HOST_LIMITS.pos_lo), "host range, low end per DOF (m, rad)"),
+    "host_pos_max": (list(SRS_HOST_LIMITS.pos_hi), "host range, high end per DOF (m, rad)"),
+    "host_vel_max": (list(SRS_HOST_LIMITS.vel_max), "host speed per DOF (m/s, rad/s)"),
+    "host_acc_max": (list(SRS_HOST_LIMITS.acc_max), "host acceleration per DOF (m/s2, rad/s2)"),
+    "watchdog_timeout_s": (0.2, "input starvation before fading to neutral (s)", 0.01, 60.0),
+    "model_ramp_s": (0.5, "cross-fade time of a model change (s)", 0.0, 10.0),
+    "stamp_future_tol_s": (0.5, "largest setpoint stamp ahead of the clock (s)", 0.0, 60.0),
+    "stamp_stale_s": (1.0, "largest setpoint stamp behind the clock (s)", 0.01, 600.0),
+    "max_setpoint_rate_hz": (5000.0, "largest setpoint arrival rate (Hz)", 1.0, 1e6),
+}
 
 
 @dataclass(frozen=True)
@@ -40,6 +59,19 @@ class EmulatorConfig:
         return Model.reduced(self.fb_hz, self.tau_s, name=f"reduced-fb{self.fb_hz:g}")
 
 
+def safety_from_values(values: dict) -> SafetyConfig:
+    """A :class:`SafetyConfig` from the node's safety parameter values; raises ConfigError."""
+    host = AxisLimits(*(tuple(float(x) for x in values[k])
+                        for k in ("host_pos_min", "host_pos_max", "host_vel_max",
+                                  "host_acc_max")))
+    guard = GuardConfig(future_tol_s=float(values["stamp_future_tol_s"]),
+                        stale_s=float(values["stamp_stale_s"]),
+                        max_rate_hz=float(values["max_setpoint_rate_hz"]))
+    return SafetyConfig(envelope=EnvelopeConfig(host=host), guard=guard,
+                        watchdog=WatchdogConfig(float(values["watchdog_timeout_s"])),
+                        model_ramp_s=float(values["model_ramp_s"]))
+
+
 class EmulatorNode(Node):
     def __init__(self, name: str = "emulator_node", model: Model | None = None,
                  **kwargs) -> None:
@@ -53,10 +85,14 @@ class EmulatorNode(Node):
                             lo=1.0, hi=10000.0),
             frame_id=declare(self, "frame_id", "platform_neutral", "frame of the outputs"),
         )
+        self.safety_values = {k: declare(self, k, spec[0], spec[1], lo=spec[2], hi=spec[3])
+                              if len(spec) == 4 else declare(self, k, spec[0], spec[1])
+                              for k, spec in SAFETY_PARAMS.items()}
         self.emulator = Emulator(model if model is not None else self.cfg.model(),
-                                 self.cfg.rate_hz)
-        self.rejected = {"stamp_not_newer": 0, "not_finite": 0, "bad_quaternion": 0}
+                                 self.cfg.rate_hz, safety=safety_from_values(self.safety_values))
         self.received = 0
+        self.callback_errors = 0
+        self._level_seen: dict = {}
         self.add_on_set_parameters_callback(self._on_set)
         self._pub_pose = self.create_publisher(PoseStamped, "/stewart/platform/pose", STREAM_QOS)
         self._pub_twist = self.create_publisher(TwistStamped, "/stewart/platform/twist",
@@ -66,44 +102,70 @@ class EmulatorNode(Node):
         self.create_subscription(PoseStamped, "/stewart/setpoint", self._on_setpoint, STREAM_QOS)
         self.emulator.start(self._now_s())
         self._timer = self.create_timer(1.0 / self.cfg.rate_hz, self._on_tick)
-        self._diag = Diagnostics(self, "stewart_emulator: emulator_node", self._diag_values)
+        self._diag = Diagnostics(self, "stewart_emulator: emulator_node", self._diag_values,
+                                 level=self._diag_level)
         self.get_logger().info(f"emulating {self.emulator.model.describe()} at "
                                f"{self.cfg.rate_hz:g} Hz")
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        """Rejected setpoints by reason."""
+        return self.emulator.guard.rejected
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     # -- parameters -----------------------------------------------------------------------
     def _on_set(self, params) -> object:
-        cfg = self.cfg
         changes = {p.name: p.value for p in params}
         try:
-            new = EmulatorConfig(
-                model_path=str(changes.get("model", cfg.model_path)),
-                fb_hz=float(changes.get("fb_hz", cfg.fb_hz)),
-                tau_s=float(changes.get("tau_s", cfg.tau_s)),
-                rate_hz=cfg.rate_hz,
-                frame_id=str(changes.get("frame_id", cfg.frame_id)))
-            model = new.model()
+            new, model = self._model_change(changes)
+            safety = self._safety_change(changes)
         except (StewartError, TypeError, ValueError) as exc:
             return refuse(str(exc))
-        self.cfg = new
-        self.emulator.set_model(model)
-        self.get_logger().info(f"model now {model.describe()}")
+        if model is not None:
+            self.cfg = new
+            self.emulator.set_model(model)
+            self.get_logger().info(f"model now {model.describe()}")
+        if safety is not None:
+            self.emulator.set_safety(safety)
+            self.get_logger().info("safety limits updated")
+        self.cfg = dataclasses.replace(self.cfg, frame_id=new.frame_id)
         return accept()
+
+    def _model_change(self, changes: dict) -> tuple[EmulatorConfig, Model | None]:
+        cfg = self.cfg
+        new = EmulatorConfig(
+            model_path=str(changes.get("model", cfg.model_path)),
+            fb_hz=float(changes.get("fb_hz", cfg.fb_hz)),
+            tau_s=float(changes.get("tau_s", cfg.tau_s)),
+            rate_hz=cfg.rate_hz,
+            frame_id=str(changes.get("frame_id", cfg.frame_id)))
+        touched = {"model", "fb_hz", "tau_s"} & set(changes)
+        return new, (new.model() if touched else None)
+
+    def _safety_change(self, changes: dict) -> SafetyConfig | None:
+        touched = set(SAFETY_PARAMS) & set(changes)
+        if not touched:
+            return None
+        values = {**self.safety_values, **{k: changes[k] for k in touched}}
+        for k in ("host_pos_min", "host_pos_max", "host_vel_max", "host_acc_max"):
+            if len(list(values[k])) != 6:
+                raise ConfigError(f"{k} needs six values (surge .. yaw), got {len(values[k])}")
+        safety = safety_from_values(values)
+        self.safety_values = values
+        return safety
 
     # -- data -----------------------------------------------------------------------------
     def _on_setpoint(self, msg: PoseStamped) -> None:
         self.received += 1
-        t_s, pose, qnorm = cv.msg_to_pose(msg)
-        if not (math.isfinite(t_s) and np.all(np.isfinite(pose))):
-            self.rejected["not_finite"] += 1
-            return
-        if abs(qnorm - 1.0) > 1e-3:
-            self.rejected["bad_quaternion"] += 1
-            return
-        if not self.emulator.push_setpoint(t_s, pose):
-            self.rejected["stamp_not_newer"] += 1
+        try:
+            t_s, pose, qnorm = cv.msg_to_pose(msg)
+        except (ValueError, OverflowError, FloatingPointError):
+            t_s, pose, qnorm = float("nan"), None, float("nan")
+        if pose is None or not self.emulator.push_setpoint(t_s, pose, qnorm, self._now_s()):
+            if pose is None:
+                self.callback_errors += 1
             return
         self._on_tick()  # ticks that waited for this input run now, not at the next timer
 
@@ -121,7 +183,25 @@ class EmulatorNode(Node):
                 "ticks": s.ticks, "late_callbacks": s.late_callbacks,
                 "max_catchup_ticks": s.max_catchup_ticks, "underruns": s.underruns,
                 "resyncs": s.resyncs, "setpoints_received": self.received,
-                **{f"rejected_{k}": v for k, v in self.rejected.items()}}
+                "callback_errors": self.callback_errors, **self.emulator.safety_stats()}
+
+    def _diag_level(self) -> tuple[int, str]:
+        """ERROR while the watchdog holds the output (or on a breach), WARN while limiting or
+        when setpoints were rejected or limited since the last report, else OK."""
+        st = self.emulator.safety_stats()
+        counters = {k: v for k, v in st.items() if isinstance(v, int) and (
+            k.startswith(("rejected_", "setpoint_", "limited_")))}
+        fresh = sorted(k for k, v in counters.items() if v > self._level_seen.get(k, 0))
+        self._level_seen = counters
+        if st["envelope_breaches"]:
+            return DiagnosticStatus.ERROR, f"{st['envelope_breaches']} envelope breaches"
+        if st["watchdog_active"]:
+            return DiagnosticStatus.ERROR, (f"watchdog: no setpoints for {st['starved_s']:.2f} s;"
+                                            " output fading to / holding neutral")
+        if st["limiting_now"] or fresh:
+            what = ", ".join(fresh) or "tracking"
+            return DiagnosticStatus.WARN, f"limiting/rejecting: {what}"
+        return DiagnosticStatus.OK, "ok"
 
 
 def main(args=None) -> int:

@@ -1,7 +1,7 @@
 """The in-process pipeline: real rclpy nodes on one executor, recorded to a bag.
 
 ``command_node -> emulator_node -> imu_node``, and ``recorder_node`` on every topic, all in one
-process on a :class:`~rclpy.executors.SingleThreadedExecutor` with its own context (so tests
+process on one executor (:mod:`stewart_emulator.ros.executors`) with its own context (so tests
 can run several pipelines one after another).
 """
 
@@ -13,13 +13,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from stewart_emulator.core.scenario import Scenario
 from stewart_emulator.errors import StewartError
 from stewart_emulator.ros.command_node import CommandNode
 from stewart_emulator.ros.emulator_node import EmulatorNode
+from stewart_emulator.ros.executors import make_executor
 from stewart_emulator.ros.imu_node import ImuNode
 from stewart_emulator.ros.recorder_node import RecorderNode
 
@@ -51,7 +51,7 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
     if domain_id is None and "ROS_DOMAIN_ID" in os.environ:
         domain_id = int(os.environ["ROS_DOMAIN_ID"])
     rclpy.init(context=ctx, domain_id=domain_id)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(ctx)
     nodes = []
     try:
         rec = RecorderNode(context=ctx, parameter_overrides=_params(
