@@ -47,7 +47,6 @@ def configure(p: argparse.ArgumentParser) -> None:
 def load_signals(bag: str, input_topic: str | None, output_topic: str | None,
                  dof: str | None):
     """Read the bag and return ``(inp, out, dof, in_domain, out_domain, meta)``."""
-    from stewart_emulator.analysis.describing import dof_signal, most_excited_dof
     from stewart_emulator.errors import BagFormatError
     from stewart_emulator.io.bag import list_topics, read_topic
 
@@ -60,10 +59,18 @@ def load_signals(bag: str, input_topic: str | None, output_topic: str | None,
                                  f"(topics: {', '.join(sorted(topics)) or 'none'})")
     inp = read_topic(bag, in_topic)
     out = read_topic(bag, out_topic)
+    return signals_from_series(inp, out, dof, {"bag": str(bag)})
+
+
+def signals_from_series(inp, out, dof: str | None, meta: dict | None = None):
+    """``(inp, out, dof, in_domain, out_domain, meta)`` from two TimeSeries (see
+    :func:`~stewart_emulator.analysis.describing.dof_signal` for the domains)."""
+    from stewart_emulator.analysis.describing import dof_signal, most_excited_dof
+
     dof = dof or most_excited_dof(inp)
     t_in, x_in, d_in = dof_signal(inp, dof)
     t_out, x_out, d_out = dof_signal(out, dof)
-    meta = {"bag": str(bag), "input_topic": in_topic, "output_topic": out_topic,
+    meta = {**(meta or {}), "input_topic": inp.topic, "output_topic": out.topic,
             "input_domain": d_in, "output_domain": d_out}
     return (t_in, x_in), (t_out, x_out), dof, d_in, d_out, meta
 
