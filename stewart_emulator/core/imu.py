@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stewart_emulator.core.emulator import Emulator
 from stewart_emulator.core.frames import GRAVITY_M_S2, euler_to_matrix, euler_to_quat
 from stewart_emulator.core.model import Model
+from stewart_emulator.core.stage import SignalStage
 from stewart_emulator.errors import ConfigError
 
 
@@ -122,11 +122,15 @@ class VirtualImu:
 
     def __init__(self, host: Model, sensor: SensorProfile, rate_hz: float = 500.0,
                  seed: int = 0, lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 raw: bool = False) -> None:
+                 raw: bool = False, max_input_wait_s: float = 0.1) -> None:
         self.sensor = sensor
         self.raw = raw
-        self._host = [Emulator(host, rate_hz) for _ in range(3)]  # pose, twist, accel
-        self._sensor = Emulator(sensor.model(raw=raw), rate_hz)
+        self.max_input_wait_s = max_input_wait_s
+        self._tau_host = float(host.delay_s().min())
+        # advance_to decides one common time for all three host streams, so that their
+        # ticks stay aligned.
+        self._host = [SignalStage(host, rate_hz) for _ in range(3)]
+        self._sensor = SignalStage(sensor.model(raw=raw), rate_hz)
         self._rng = np.random.default_rng(seed)
         self._r = np.asarray(lever_arm_m, dtype=float)
         self._noise = np.array([sensor.accel_noise_m_s2] * 3 + [sensor.gyro_noise_rad_s] * 3)
@@ -139,18 +143,26 @@ class VirtualImu:
     def push_platform(self, kind: str, t_s: float, values: np.ndarray) -> None:
         """``kind`` is "pose", "twist" or "accel"; ``values`` (6,)."""
         idx = {"pose": 0, "twist": 1, "accel": 2}[kind]
-        self._host[idx].push_setpoint(t_s, values)
+        self._host[idx].push(t_s, values)
+
+    def _ready_s(self, t_s: float) -> float:
+        """Latest time all three platform streams cover (held after ``max_input_wait_s``)."""
+        latest = [e.buffer.latest_t_s for e in self._host]
+        covered = -np.inf if None in latest else min(latest) + self._tau_host
+        return min(t_s, max(covered, t_s - self.max_input_wait_s))
 
     def advance_to(self, t_s: float) -> list[ImuSample]:
-        pose_ticks = self._host[0].advance_to(t_s)
-        twist_ticks = self._host[1].advance_to(t_s)
-        accel_ticks = self._host[2].advance_to(t_s)
+        """IMU samples up to ``t_s`` (fewer while platform data are still on their way)."""
+        t_eff = self._ready_s(t_s)
+        pose_ticks, twist_ticks, accel_ticks = (e.advance_to(t_eff) for e in self._host)
         for p, w, a in zip(pose_ticks, twist_ticks, accel_ticks):
             f, rate = self._measure(p.pos, w.pos, a.pos)
-            self._sensor.push_setpoint(p.t_s, np.concatenate([f, rate]))
+            self._sensor.push(p.t_s, np.concatenate([f, rate]))
             self._att.append((p.t_s, p.pos[3:6].copy()))
+        if not pose_ticks:
+            return []
         out = []
-        for s in self._sensor.advance_to(t_s):
+        for s in self._sensor.advance_to(pose_ticks[-1].t_s):
             noisy = s.pos + self._noise * self._rng.standard_normal(6)
             out.append(ImuSample(s.t_s, noisy[:3], noisy[3:], self._attitude(s.t_s)))
         return out

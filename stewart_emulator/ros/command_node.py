@@ -2,7 +2,8 @@
 
 Signals (``core/signals.py``): multisines in the acceleration domain, exponential sweeps, a
 horizontal circle, steps, CSV replay — given as a ``signal`` parameter in YAML flow form, e.g.
-``--ros-args -p signal:="{type: multisine, dof: heave}"``, or as a ``scenario`` file's signal
+``--ros-args -p "signal:='{type: multisine, dof: heave}'"`` (quoted, so that rcl reads it as
+a string), or as a ``scenario`` file's signal
 list.  A signal the MPI platform cannot perform (Table 1) is refused at start with one line.
 
 Stamps lie on a fixed grid ``t0 + k / rate_hz``; after a late callback every missed sample is

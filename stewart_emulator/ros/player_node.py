@@ -26,6 +26,9 @@ class PlayerNode(Node):
         self.loop = declare(self, "loop", False, "play again at the end", read_only=True)
         only = [t for t in declare(self, "topics", [""], "topics to play (empty: all)",
                                    read_only=True) if t]
+        self.wait_for = declare(self, "wait_for_subscribers", 0,
+                                "start once every played topic has this many subscribers",
+                                read_only=True, lo=0, hi=100)
         if not bag:
             raise ConfigError("player_node needs a 'bag'")
         self.items = [m for m in iter_raw(bag) if not only or m[0] in only]
@@ -40,7 +43,7 @@ class PlayerNode(Node):
         self.finished = False
         self._i = 0
         self._log0 = self.items[0][2]
-        self._wall0 = self._now_ns()
+        self._wall0: int | None = None
         self._timer = self.create_timer(0.001, self._on_tick)
         self._diag = Diagnostics(self, "stewart_emulator: player_node", lambda: {
             "published": self.published, "total": len(self.items), "finished": self.finished})
@@ -51,6 +54,10 @@ class PlayerNode(Node):
     def _on_tick(self) -> None:
         if self.finished:
             return
+        if self._wall0 is None:
+            if any(p.get_subscription_count() < self.wait_for for p in self._pubs.values()):
+                return
+            self._wall0 = self._now_ns()
         bag_now = self._log0 + int((self._now_ns() - self._wall0) * self.rate)
         while self._i < len(self.items) and self.items[self._i][2] <= bag_now:
             topic, _, _, data = self.items[self._i]
