@@ -146,7 +146,9 @@ def make_run(setpoint: TimeSeries, output: TimeSeries, dof: str, label: str = "r
     if missing:
         raise AnalysisError(f"input {setpoint.topic or 'series'} is not a pose "
                             f"(no field {missing[0]!r})")
-    t_in = np.asarray(setpoint.t_s, dtype=float)
+    origin = float(setpoint.t_s[0])
+    # Work in seconds since the first setpoint: bag stamps (~1.7e9 s) would cost precision.
+    t_in = np.asarray(setpoint.t_s, dtype=float) - origin
     u_raw = np.stack([setpoint.column(f) for f in POSE_FIELDS], axis=1)
     dt = float(np.median(np.diff(t_in)))
     t = t_in[0] + dt * np.arange(int(math.floor((t_in[-1] - t_in[0]) / dt)) + 1)
@@ -154,16 +156,28 @@ def make_run(setpoint: TimeSeries, output: TimeSeries, dof: str, label: str = "r
     out = {}
     for d in DOFS:
         try:
-            out[d] = dof_signal(output, d)
+            t_o, x_o, dom = dof_signal(output, d)
         except AnalysisError:
             continue
+        out[d] = (np.asarray(t_o, dtype=float) - origin, x_o, dom)
     if dof not in out:
         raise AnalysisError(f"output {output.topic or 'series'} has no field for {dof}")
     t_out = out[dof][0]
     nyq = 0.45 / max(dt, float(np.median(np.diff(t_out))))
-    exc = find_excitation(t, u[:, dof_index(dof)], "position", max_freq_hz=nyq,
-                          period_s=period_s)
+    exc = _strong_lines(find_excitation(t, u[:, dof_index(dof)], "position",
+                                        max_freq_hz=nyq, period_s=period_s))
     return Run(label, t, u, exc, out, dt)
+
+
+#: Lines weaker than the strongest by more than this (dB) are not test-signal lines (stamp
+#: rounding of bag times puts faint spurs 20 dB over a -90 dB input floor).
+LINE_SPAN_DB = 50.0
+
+
+def _strong_lines(exc: Excitation) -> Excitation:
+    keep = exc.line_db >= float(np.max(exc.line_db)) - LINE_SPAN_DB
+    return Excitation(exc.period_s, exc.harmonic[keep], exc.t0_s, exc.n_periods,
+                      exc.line_db[keep])
 
 
 def measure(runs: Sequence[Run], dof: str) -> Measurement:
@@ -227,11 +241,56 @@ def _per_period_lines(run: Run, out_dof: str, freq_hz: np.ndarray, t_s=None, x=N
     # Fit the excited lines together with any other frequencies asked for (harmonics): the
     # per-period trend term is not orthogonal to the lines, so leaving them out would leak.
     allf = np.concatenate([lines, extra])
-    c = line_coefficients(t_o, y, allf, t0, run.exc.period_s, n)
+    if t_s is None:
+        c = line_coefficients(t_o, y, allf, t0, run.exc.period_s, n)
+    else:
+        c = grid_line_coefficients(t_o, y, allf, t0, run.exc.period_s, n)
     idx = np.searchsorted(np.round(allf, 9), np.round(freq_hz, 9), sorter=np.argsort(
         np.round(allf, 9)))
     c = c[:, np.argsort(np.round(allf, 9))[idx]]
     return c / (2j * np.pi * freq_hz) ** domain_order(dom)
+
+
+_PROJECTORS: dict = {}
+
+
+def grid_line_coefficients(t_s: np.ndarray, x: np.ndarray, freq_hz: np.ndarray, t0_s: float,
+                           period_s: float, n_periods: int) -> np.ndarray:
+    """:func:`~stewart_emulator.analysis.describing.line_coefficients` for a simulation on a
+    fixed grid: the same per-period least-squares fit, with its pseudo-inverse cached (the
+    diagnosis reduces hundreds of simulated outputs on one grid)."""
+    key = (t_s.shape[0], float(t_s[0]), float(t_s[-1]), tuple(np.round(freq_hz, 9)),
+           round(t0_s, 9), round(period_s, 9), n_periods)
+    proj = _PROJECTORS.get(key)
+    if proj is None:
+        proj = _projector(t_s, freq_hz, t0_s, period_s, n_periods)
+        if len(_PROJECTORS) > 64:
+            _PROJECTORS.clear()
+        _PROJECTORS[key] = proj
+    m = freq_hz.shape[0]
+    out = np.full((n_periods, m), np.nan + 0j)
+    for p, (sl, pinv) in enumerate(proj):
+        if pinv is not None:
+            coef = pinv @ x[sl]
+            out[p] = coef[2:2 + m] - 1j * coef[2 + m:]
+    return out
+
+
+def _projector(t_s, freq_hz, t0_s, period_s, n_periods) -> list:
+    w = 2 * np.pi * np.asarray(freq_hz, dtype=float)
+    edges = np.searchsorted(t_s, t0_s + period_s * np.arange(n_periods + 1))
+    proj = []
+    for p in range(n_periods):
+        sl = slice(edges[p], edges[p + 1])
+        tau = t_s[sl] - (t0_s + p * period_s)
+        if tau.shape[0] < 2 * w.shape[0] + 4:
+            proj.append((sl, None))
+            continue
+        ph = np.outer(tau, w)
+        a = np.hstack([np.ones((tau.shape[0], 1)), (tau - 0.5 * period_s)[:, None],
+                       np.cos(ph), np.sin(ph)])
+        proj.append((sl, np.linalg.solve(a.T @ a, a.T)))
+    return proj
 
 
 def _stats(per_period: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -51,6 +51,8 @@ MIN_FALL = 0.25
 MIN_FALL_ABS = 0.004
 #: Harmonic-channel chi-square p-value below which distortion counts as detected.
 P_DISTORTION = 1e-4
+#: Time step of the nonlinear candidates' simulations (s); finer grids are decimated.
+NONLINEAR_DT_S = 0.004
 
 
 # --- the problem -----------------------------------------------------------------------------
@@ -117,6 +119,8 @@ class Candidate:
     action: str = "add"
     #: Effect of a simpler candidate this one extends (it must beat that one too).
     nests: str | None = None
+    #: Each prediction runs a simulation: the host polishes only the best start point.
+    expensive: bool = False
 
     def params(self, problem: Problem) -> tuple[Param, ...]:
         """The parameters to fit, with starting values."""
@@ -199,8 +203,14 @@ class Refit(Candidate):
     def new_block(self, values: dict, dof: str) -> Block:
         return self.old.with_dofs([dof]).with_params(**values)
 
+    @property
+    def expensive(self) -> bool:  # type: ignore[override]
+        return not self.old.linear or isinstance(self.old, CrossBlock)
+
     def predict(self, problem, values):
         new = self.new_block(values, problem.dof)
+        if not self.old.linear and self._split(problem) is not None:
+            return self._predict_nonlinear(problem, new)
         if not (self.old.linear and not isinstance(self.old, CrossBlock)):
             return problem.resimulate(self.apply(problem.model, values, problem.dof))
         pred = []
@@ -216,6 +226,30 @@ class Refit(Candidate):
 
     def apply(self, model, values, dof):
         return _split_replace(model, self.index, self.new_block(values, dof), dof)
+
+    def _split(self, problem) -> tuple[Model, list[Block]] | None:
+        """The chain before this block (with every delay) and the linear blocks after it,
+        when the blocks after it are all linear single-DOF (else None)."""
+        blocks = problem.model.blocks
+        after = [b for b in blocks[self.index + 1:] if problem.dof in b.dofs and not b.delay_s]
+        if any(not b.linear or isinstance(b, CrossBlock) for b in after):
+            return None
+        delays = [b for b in blocks[self.index + 1:] if b.delay_s]
+        return Model("pre", tuple(blocks[:self.index]) + tuple(delays)), after
+
+    def _predict_nonlinear(self, problem, new: Block) -> list[np.ndarray]:
+        pre, after = self._split(problem)
+        key = id(problem)
+        if getattr(self, "_pre_key", None) != key:
+            self._pre = [simulate_outputs(pre, r)[problem.dof] for r in problem.meas.runs]
+            self._pre_key = key
+        mains = [(t, _through(new, t, x, dom), dom) for t, x, dom in self._pre]
+        pred = problem.replace_main(mains)
+        for i, ch in enumerate(problem.meas.channels):
+            if ch.out_dof == problem.dof:
+                for b in after:
+                    pred[i] = pred[i] * b.frequency_response(ch.freq_hz, dof=problem.dof)
+        return pred
 
     def evidence(self, problem, values):
         olds = ", ".join(f"{n} {getattr(self.old, n):.4g}" for n in values)
@@ -318,6 +352,8 @@ class AddCross(Candidate):
 class AddNonlinear(Candidate):
     """A nonlinear single-DOF block run in the time domain on the baseline output."""
 
+    expensive = True
+
     def __init__(self, cls: type[Block], starts: Callable[[Problem], dict],
                  fixed_from: Callable[[Problem], dict] | None = None) -> None:
         self.cls, self.effect = cls, cls.effect
@@ -356,12 +392,34 @@ def _through(block: Block, t: np.ndarray, x: np.ndarray, domain: str) -> np.ndar
     differentiated back when the domain is a rate)."""
     dt = float(t[1] - t[0])
     order = ("position", "velocity", "acceleration").index(domain)
+    step = max(1, int(round(NONLINEAR_DT_S / dt)))
+    if step > 1:
+        fine = _through(block, t[::step], x[::step], domain)
+        return np.interp(t, t[::step], fine)
     pos = x
     for _ in range(order):
         pos = np.concatenate([[0.0], np.cumsum(0.5 * (pos[1:] + pos[:-1])) * dt])
+    if order == 0 and block.effect in FAST_KERNELS:
+        return FAST_KERNELS[block.effect](block, dt, pos)
     vel = np.gradient(pos, dt)
     y, v, a = block.simulate(dt, pos[:, None], vel[:, None], np.gradient(vel, dt)[:, None])
     return (y, v, a)[order][:, 0]
+
+
+def _rate_limit_kernel(block: Block, dt_s: float, pos: np.ndarray) -> np.ndarray:
+    """Position output of ``rate_limit`` (same rule as its BlockState), in plain floats."""
+    step = block.max_rate * dt_s
+    yk, out = float(pos[0]), []
+    for x in pos.tolist():
+        d = x - yk
+        yk += step if d > step else (-step if d < -step else d)
+        out.append(yk)
+    return np.asarray(out)
+
+
+#: Position-only fast paths for blocks whose own ``simulate`` loops over numpy steps.
+FAST_KERNELS: dict[str, Callable[[Block, float, np.ndarray], np.ndarray]] = {
+    "rate_limit": _rate_limit_kernel}
 
 
 # --- the candidate library -------------------------------------------------------------------
@@ -375,12 +433,12 @@ def _input_speed(problem: Problem) -> float:
 
 def _rate_limit_starts(problem):
     v = _input_speed(problem)
-    return {"max_rate": (0.35 * v, 0.6 * v, 0.85 * v)}
+    return {"max_rate": tuple(v * np.geomspace(0.05, 0.95, 9))}
 
 
 def _play_starts(problem):
     a = problem.meas.runs[0].amplitude
-    return {"width": (0.1 * a, 0.4 * a)}
+    return {"width": tuple(a * np.geomspace(0.01, 1.0, 9))}
 
 
 def _friction_fixed(problem):
@@ -389,7 +447,8 @@ def _friction_fixed(problem):
 
 def _friction_starts(problem):
     a = problem.meas.runs[0].amplitude
-    return {"freq_hz": (6.0,), "coulomb": (2.0 * a * (2 * math.pi * 6.0) ** 2 * 0.1,)}
+    return {"freq_hz": (6.0,),
+            "coulomb": tuple(a * (2 * math.pi * 6.0) ** 2 * np.geomspace(0.01, 0.5, 4))}
 
 
 def linear_factory(problem: Problem) -> list[Candidate]:
@@ -638,14 +697,17 @@ def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
         except (ValueError, FloatingPointError, ZeroDivisionError):
             return np.full(problem.meas.real_dof, 1e6)
 
+    starts = [np.clip(z0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+              for z0 in _start_points(params)]
+    if cand.expensive:
+        costs = [float(np.sum(resid(z0) ** 2)) for z0 in starts]
+        starts = [starts[int(np.argmin(costs))]]
     best = None
-    nfev = 40 if isinstance(cand, (AddNonlinear,)) or (
-        isinstance(cand, Refit) and not cand.old.linear) else 400
-    for z0 in _start_points(params):
-        z0 = np.clip(z0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+    for z0 in starts:
         try:
             res = optimize.least_squares(resid, z0, bounds=(lo, hi), x_scale=1.0,
-                                         max_nfev=nfev, diff_step=1e-3)
+                                         max_nfev=20 if cand.expensive else 400,
+                                         diff_step=1e-3)
         except ValueError:
             continue
         if best is None or res.cost < best.cost:

@@ -14,7 +14,7 @@ LINEAR_CASES = [
     ({"effect": "washout", "fc_hz": 0.3, "order": 1}, 0.5),
     ({"effect": "washout", "fc_hz": 0.3, "order": 2}, 0.4),
     ({"effect": "actuator_inertia", "freq_hz": 6.0, "damping": 0.4, "mass_ratio": 0.6}, 4.0),
-    ({"effect": "sample_hold", "period_s": 0.04}, 3.1),
+    ({"effect": "sample_hold", "period_s": 0.04}, 2.5),
     ({"effect": "bias", "offset_m": 0.01}, 1.0),
 ]
 
@@ -129,7 +129,22 @@ def test_sample_hold_holds_for_a_whole_period():
     block = block_from_dict({"effect": "sample_hold", "period_s": 0.01})
     pos = np.arange(20, dtype=float)[:, None]
     y, _, _ = block.simulate(0.002, pos, pos, pos)
-    assert y[:, 0].tolist() == [0] * 5 + [5] * 5 + [10] * 5 + [15] * 5
+    # samples at 10 ms * m - 1 ms, i.e. half-way between ticks 4 and 5, 9 and 10, ...
+    assert y[:, 0].tolist() == [0] * 5 + [4.5] * 5 + [9.5] * 5 + [14.5] * 5
+
+
+@pytest.mark.parametrize("dt", [0.002, 0.0023])
+def test_sample_hold_delay_is_half_a_period_on_any_grid(dt):
+    block = block_from_dict({"effect": "sample_hold", "period_s": 0.03})
+    f = 2.0
+    t = np.arange(0, 10, dt)
+    pos = np.sin(2 * np.pi * f * t)[:, None]
+    y, _, _ = block.simulate(dt, pos, pos, pos)
+    a = np.stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)], axis=1)
+    c = np.linalg.lstsq(a[500:], y[500:, 0], rcond=None)[0]
+    measured = complex(c[0], c[1])  # y ~ Re(H) sin + Im(H) cos
+    h = complex(block.frequency_response(np.array([f]))[0])
+    assert abs(measured - h) < 2e-3
 
 
 def test_bias_shows_only_in_the_mean():

@@ -8,19 +8,26 @@ from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
 
 
 class SampleHoldState(BlockState):
-    """Holds position, velocity and acceleration sampled every ``period_s``."""
+    """Holds position, velocity and acceleration sampled at the instants of
+    :func:`sample_instants` (input interpolated linearly within the tick)."""
 
     def __init__(self, period_s: float, dt_s: float, pos0: np.ndarray) -> None:
-        self.period_s = period_s
-        self.dt_s = dt_s
+        self.period_s, self.dt_s = period_s, dt_s
         self.t_s = 0.0
-        self.next_s = 0.0
+        self.prev = None
+        self.next_s = -0.5 * dt_s
         self.held = (pos0.copy(), np.zeros_like(pos0), np.zeros_like(pos0))
 
     def step(self, pos, vel, acc):
-        if self.t_s >= self.next_s - 1e-9 * self.period_s:
-            self.held = (pos.copy(), vel.copy(), acc.copy())
-            self.next_s = (np.floor(self.t_s / self.period_s + 1e-9) + 1.0) * self.period_s
+        now = (pos, vel, acc)
+        while self.next_s <= self.t_s + 1e-12 * self.dt_s:
+            if self.prev is None:
+                self.held = tuple(x.copy() for x in now)
+            else:
+                w = (self.next_s - (self.t_s - self.dt_s)) / self.dt_s
+                self.held = tuple(p + w * (x - p) for p, x in zip(self.prev, now))
+            self.next_s += self.period_s
+        self.prev = tuple(x.copy() for x in now)
         self.t_s += self.dt_s
         return tuple(h.copy() for h in self.held)
 
@@ -30,6 +37,7 @@ class SampleHoldState(BlockState):
     def adopt(self, other):
         if isinstance(other, SampleHoldState) and other.held[0].shape == self.held[0].shape:
             self.held, self.t_s, self.next_s = other.held, other.t_s, other.next_s
+            self.prev = other.prev
 
 
 class SampleHold(Block):
@@ -54,14 +62,21 @@ class SampleHold(Block):
         return SampleHoldState(self.period_s, dt_s, np.asarray(pos0, dtype=float))
 
     def simulate(self, dt_s, pos, vel, acc):
-        idx = hold_indices(pos.shape[0], dt_s, self.period_s)
-        return pos[idx], vel[idx], acc[idx]
+        n = pos.shape[0]
+        t = np.arange(n) * dt_s
+        s_t = sample_instants(n, dt_s, self.period_s)
+        return tuple(np.stack([np.interp(s_t, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+                     for x in (pos, vel, acc))
 
 
-def hold_indices(n: int, dt_s: float, period_s: float) -> np.ndarray:
-    """Index of the sample each of ``n`` ticks holds: the first tick at or after the latest
-    multiple of ``period_s`` (same rule as :class:`SampleHoldState`)."""
+def sample_instants(n: int, dt_s: float, period_s: float) -> np.ndarray:
+    """Instant (s, from the first tick) whose input each of ``n`` ticks holds.
+
+    Samples are taken at ``m * period_s - dt_s / 2``: offset by half a tick, the ages of the
+    held values seen at the ticks spread evenly over ``(0, period_s)``, so the sampled output
+    has the continuous hold's response ``sinc(f T) e^(-j pi f T)`` for any ``dt_s``, whether
+    or not the period is a whole number of ticks.  The input is interpolated linearly.
+    """
     t = np.arange(n) * dt_s
-    bins = np.floor(t / period_s + 1e-9).astype(int)
-    first = np.r_[True, bins[1:] != bins[:-1]]
-    return np.maximum.accumulate(np.where(first, np.arange(n), 0))
+    m = np.floor((t + 0.5 * dt_s) / period_s + 1e-12)
+    return np.maximum(m * period_s - 0.5 * dt_s, 0.0)
