@@ -646,10 +646,15 @@ class CandidateFit:
         c = self.candidate
         return {"effect": c.effect, "action": c.action, "dofs": list(self.dofs),
                 "params": _clean(c.report_params(self.params)),
-                "ci95": {k: [float(v[0]), float(v[1])] for k, v in self.ci95.items()},
+                "ci95": {k: [_finite(v[0]), _finite(v[1])] for k, v in self.ci95.items()},
                 "error": float(self.error), "significant": bool(self.significant),
                 "p_value": float(self.p_value), "bic": float(self.bic),
                 "evidence": self.evidence}
+
+
+def _finite(v: float) -> float | None:
+    """JSON has no infinity: an unbounded interval end is null."""
+    return float(v) if math.isfinite(v) else None
 
 
 def _clean(d: dict) -> dict:

@@ -1,0 +1,102 @@
+"""``stewart-emulator compare BAG --model A.yaml [--model B.yaml ...]``: each model against
+the measurement, with the one documented error (docs/diagnosis.md), the per-line residual
+(measured over model) with its 95 % band, the lines outside the measurement's uncertainty and
+the time-domain residual.
+
+Topics and DOF default as in ``analyse``: input ``/stewart/setpoint``; output
+``/stewart/imu/data`` when recorded, else ``/stewart/platform/pose``; the DOF most excited.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from stewart_emulator.core.dofs import DOFS
+
+COMMAND = "compare"
+HELP = "each model against a recorded test: the error per model and where it fails"
+
+DEFAULT_INPUT = "/stewart/setpoint"
+DEFAULT_OUTPUTS = ("/stewart/imu/data", "/stewart/platform/pose")
+
+
+def add_measurement_options(p: argparse.ArgumentParser, many_bags: bool = False) -> None:
+    """Options shared by ``compare`` and ``diagnose``."""
+    if many_bags:
+        p.add_argument("bag", nargs="+", help="rosbag2 directory or .mcap file; several runs "
+                       "of the same test at different amplitudes reveal amplitude dependence")
+    else:
+        p.add_argument("bag", help="rosbag2 directory or .mcap file")
+    p.add_argument("--dof", choices=DOFS, help="default: the DOF most excited in the input")
+    p.add_argument("--input-topic", default=None, help=f"default {DEFAULT_INPUT}")
+    p.add_argument("--output-topic", default=None, help="default /stewart/imu/data if "
+                   "recorded, else /stewart/platform/pose")
+    p.add_argument("--period-s", type=float, default=None, help="test-signal period (default: "
+                   "found from the input spectrum)")
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON ('-': stdout)")
+    p.add_argument("--report", metavar="DIR", help="write an HTML report with plots to DIR")
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    add_measurement_options(p)
+    p.add_argument("--model", action="append", required=True, metavar="MODEL.yaml",
+                   help="a model YAML (repeat to compare several)")
+
+
+def load_measurement(bags, input_topic, output_topic, dof, period_s=None):
+    """Read the bags and reduce them to a :class:`~stewart_emulator.analysis.compare.
+    Measurement`; raises BagFormatError / AnalysisError / ConfigError on bad input."""
+    from stewart_emulator.analysis.compare import make_run, measure
+    from stewart_emulator.analysis.describing import most_excited_dof
+    from stewart_emulator.errors import BagFormatError, ConfigError
+    from stewart_emulator.io.bag import list_topics, read_topic
+
+    if period_s is not None and not period_s > 0:
+        raise ConfigError(f"--period-s must be positive, got {period_s}")
+    runs = []
+    for i, bag in enumerate(bags):
+        topics = list_topics(bag)
+        in_topic = input_topic or DEFAULT_INPUT
+        out_topic = output_topic or next((t for t in DEFAULT_OUTPUTS if t in topics), None)
+        for name, t in (("input", in_topic), ("output", out_topic)):
+            if t is None or t not in topics:
+                raise BagFormatError(f"{bag}: no {name} topic {t or ' '.join(DEFAULT_OUTPUTS)}"
+                                     f" (topics: {', '.join(sorted(topics)) or 'none'})")
+        sp, out = read_topic(bag, in_topic), read_topic(bag, out_topic)
+        dof = dof or most_excited_dof(sp)
+        runs.append(make_run(sp, out, dof, label=Path(bag).name or f"run{i}",
+                             period_s=period_s))
+    return measure(runs, dof)
+
+
+def write_json(doc: dict, dest: str | None) -> None:
+    if not dest:
+        return
+    text = json.dumps(doc, indent=2)
+    if dest == "-":
+        print(text)
+    else:
+        Path(dest).write_text(text + "\n")
+
+
+def run(args: argparse.Namespace) -> int:
+    from stewart_emulator.analysis.compare import compare
+    from stewart_emulator.core.model import Model
+
+    models = [(Path(p).stem, Model.load(p)) for p in args.model]
+    meas = load_measurement([args.bag], args.input_topic, args.output_topic, args.dof,
+                            args.period_s)
+    res = compare(meas, models)
+    for m in res.models:
+        print(f"{res.dof}: {m.model:24s} error {m.error:.4f}  reduced chi2 "
+              f"{m.reduced_chi2:9.3g}  lines outside {len(m.outside_hz):2d}  time RMS "
+              f"residual {m.time_rms_residual:.3g}", file=sys.stderr)
+    write_json(res.to_json(), args.json)
+    if args.report:
+        from stewart_emulator.analysis.compare_report import write_compare_report
+
+        print(f"report {write_compare_report(res, args.report)}", file=sys.stderr)
+    return 0
