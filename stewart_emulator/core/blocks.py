@@ -220,11 +220,11 @@ class LinearState(BlockState):
         a, b, c, d = block.state_space()
         phi, g1, g2 = foh_matrices(a, b, dt_s)
         self.phi = phi
-        self.b_prev = g1 - g2 / dt_s  # weight of the input at the start of the step
-        self.b_next = g2 / dt_s  # weight of the input at the end of the step
+        self.b_prev = (g1 - g2 / dt_s)[:, None]  # weight of the input at the step's start
+        self.b_next = (g2 / dt_s)[:, None]  # weight of the input at the step's end
         # Output rows: position, velocity, acceleration = R @ x + r_u * u (+ rate terms).
         self.rows = np.stack([c, c @ a, c @ a @ a])
-        self.r_u = np.array([d, float(c @ b), float(c @ a @ b)])
+        self.r_u = np.array([d, float(c @ b), float(c @ a @ b)])[:, None]
         self.d, self.cb = d, float(c @ b)
         self.feedthrough = d != 0.0 or self.cb != 0.0
         k = pos0.shape[0]
@@ -233,9 +233,9 @@ class LinearState(BlockState):
         self.x = np.outer(block.steady_state(), self.u)
 
     def step(self, pos, vel, acc):
-        self.x = self.phi @ self.x + np.outer(self.b_prev, self.u) + np.outer(self.b_next, pos)
+        self.x = self.phi @ self.x + self.b_prev * self.u + self.b_next * pos
         self.u = pos
-        out = self.rows @ self.x + np.outer(self.r_u, pos)
+        out = self.rows @ self.x + self.r_u * pos
         if self.feedthrough:
             out[1] += self.d * vel
             out[2] += self.cb * vel + self.d * acc

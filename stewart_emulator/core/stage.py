@@ -22,6 +22,7 @@ class SignalStage:
         self.substeps = max(1, int(np.ceil(self.dt_s / max_substep_s - 1e-9)))
         self.h_s = self.dt_s / self.substeps
         self.tau_s = model.delay_s()
+        self._tau0 = float(self.tau_s[0]) if np.all(self.tau_s == self.tau_s[0]) else None
         self.buffer = SetpointBuffer(horizon_s=max(2.0, float(self.tau_s.max()) + 1.0))
         self._stepper = ModelStepper(model, self.h_s)
         self._t0: float | None = None
@@ -43,7 +44,10 @@ class SignalStage:
             t_end = self._t0 + self._k * self.dt_s
             for i in range(self.substeps, 0, -1):
                 t = t_end - (i - 1) * self.h_s
-                u, v, _ = self.buffer.sample(t - self.tau_s)
+                if self._tau0 is not None:
+                    u, v, _ = self.buffer.sample_scalar(t - self._tau0)
+                else:
+                    u, v, _ = self.buffer.sample(t - self.tau_s)
                 pos, vel, acc = self._stepper.step(u, v, self._zeros)
             self._k += 1
             out.append(TickOutput(t_end, pos, vel, acc))

@@ -66,11 +66,11 @@ def test_stall_loses_no_model_time_and_no_delay_shift():
 def test_underrun_holds_latest_setpoint():
     em = Emulator(Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]}), 100)
     em.start(0.0)
-    em.push_setpoint(0.0, np.ones(6))
+    em.push_setpoint(0.0, np.full(6, 1e-5))  # small: the envelope limiter lets it through
     assert len(em.advance_to(0.05)) == 1  # later ticks wait for their input ...
     out = em.advance_to(0.25)  # ... up to max_input_wait_s, then hold the newest value
     assert [round(o.t_s, 6) for o in out] == [round(0.01 * k, 6) for k in range(1, 16)]
-    assert np.allclose(out[-1].pos, 1.0)
+    assert np.allclose(out[-1].pos, 1e-5, rtol=1e-3)
     assert em.stats.underruns > 0
 
 

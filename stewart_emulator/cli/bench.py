@@ -1,0 +1,56 @@
+"""``stewart-emulator bench [--json OUT] [--quick] [--only AREA ...]``: the benchmark suite.
+
+Areas are modules ``stewart_emulator/bench/<area>.py`` with ``run(quick) -> dict``; every
+figure is measured in the same run as its baseline (the machines are shared and noisy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import platform
+import sys
+import time
+
+from stewart_emulator.errors import ConfigError
+
+COMMAND = "bench"
+HELP = "run the benchmark suite (figures beside baselines measured in the same run)"
+AREAS = ("core", "full", "analysis", "diagnose", "soak")
+DEFAULT_AREAS = ("core", "full", "analysis", "diagnose")
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="OUT", help="write the figures as JSON ('-': stdout)")
+    p.add_argument("--quick", action="store_true", help="short runs (for a smoke check)")
+    p.add_argument("--only", nargs="+", choices=AREAS, help=f"areas (default: "
+                   f"{' '.join(DEFAULT_AREAS)}; 'soak' runs the 5-minute soak)")
+
+
+def run(args: argparse.Namespace) -> int:
+    areas = args.only or DEFAULT_AREAS
+    figures: dict[str, float] = {}
+    for area in areas:
+        mod = f"stewart_emulator.bench.{area}"
+        if importlib.util.find_spec(mod) is None:
+            raise ConfigError(f"benchmark area {area!r} is not in this build")
+        t0 = time.monotonic()
+        print(f"bench {area} ...", file=sys.stderr, flush=True)
+        res = importlib.import_module(mod).run(args.quick)
+        figures.update({k: float(v) for k, v in res.items()})
+        print(f"bench {area}: {time.monotonic() - t0:.1f} s", file=sys.stderr)
+    figures["cpu_count"] = float(__import__("os").cpu_count() or 0)
+    doc = {"machine": platform.platform(), "python": platform.python_version(),
+           "quick": bool(args.quick), "figures": figures, **figures}
+    for k, v in sorted(figures.items()):
+        print(f"{k:36s} {v:14.4g}")
+    if args.json:
+        text = json.dumps(doc, indent=2)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w") as fh:
+                fh.write(text + "\n")
+    return 0
