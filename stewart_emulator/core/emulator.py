@@ -9,16 +9,25 @@ The model's input is the setpoint stream interpolated linearly between stamps.  
 realised by evaluating it at ``t - tau`` (exact for any tau); the other blocks step on an internal
 sub-step of at most ``max_substep_s`` with an exact first-order-hold discretisation.  Where
 ``t - tau`` lies beyond the newest setpoint, the newest value is held (counted as an underrun).
+
+Safety (:mod:`stewart_emulator.core.safety`): every setpoint passes a :class:`SetpointGuard`;
+every tick's model output passes a :class:`Limiter` that keeps it inside the envelope (Table 1
+of the emulated platform, its legs, the host's limits), unchanged while it is feasible; a
+:class:`Watchdog` fades the output to neutral when the setpoints stop and blends back when they
+return; a model change is cross-faded over ``model_ramp_s``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import copy
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from stewart_emulator.core.model import Model, ModelStepper
-from stewart_emulator.errors import ConfigError
+from stewart_emulator.core.safety import (
+    Envelope, Limiter, SafetyConfig, SetpointGuard, Watchdog, smoothstep5)
+from stewart_emulator.errors import ConfigError, StewartError
 
 
 class SetpointBuffer:
@@ -130,11 +139,40 @@ class TickOutput:
 
 @dataclass
 class EmulatorStats:
+    """Counters of the emulator; the safety counters live in :meth:`Emulator.safety_stats`."""
+
     ticks: int = 0
     late_callbacks: int = 0
     max_catchup_ticks: int = 0
     underruns: int = 0
     resyncs: int = 0
+    model_errors: int = 0
+    model_changes: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class _ModelRamp:
+    """Cross-fade from an old stepper to a new one over ``ramp_s`` (quintic weight, so the
+    blended position, velocity and acceleration stay continuous)."""
+
+    def __init__(self, old: ModelStepper, ramp_s: float) -> None:
+        self.old = old
+        self.ramp_s = ramp_s
+        self.elapsed_s = 0.0
+
+    def blend(self, h_s: float, new: tuple, u, v, zeros) -> tuple:
+        po, vo, ao = self.old.step(u, v, zeros)
+        pn, vn, an = new
+        self.elapsed_s += h_s
+        w, dw, ddw = smoothstep5(self.elapsed_s / self.ramp_s)
+        dw, ddw = dw / self.ramp_s, ddw / self.ramp_s**2
+        dp, dv = pn - po, vn - vo
+        return (po + w * dp, vo + w * dv + dw * dp,
+                ao + w * (an - ao) + 2 * dw * dv + ddw * dp)
+
+    @property
+    def done(self) -> bool:
+        return self.elapsed_s >= self.ramp_s - 1e-12
 
 
 class Emulator:
@@ -157,7 +195,7 @@ class Emulator:
 
     def __init__(self, model: Model, rate_hz: float = 500.0, max_substep_s: float = 0.0025,
                  max_catchup_s: float = 2.0, delay_slew: float = 0.5,
-                 max_input_wait_s: float = 0.1) -> None:
+                 max_input_wait_s: float = 0.1, safety: SafetyConfig | None = None) -> None:
         if not (1.0 <= rate_hz <= 10000.0):
             raise ConfigError(f"rate_hz must be in [1, 10000], got {rate_hz}")
         self.rate_hz = float(rate_hz)
@@ -178,12 +216,49 @@ class Emulator:
         self._k = 0
         self._last = TickOutput(0.0, np.zeros(6), np.zeros(6), np.zeros(6))
         self._zeros = np.zeros(6)
+        self._ramp: _ModelRamp | None = None
+        self._pending: Model | None = None
+        self._now_s: float | None = None
+        self.set_safety(safety or SafetyConfig())
+
+    def set_safety(self, safety: SafetyConfig) -> None:
+        """Use new safety limits; the output state (and the counters) carry over, so a
+        tighter envelope is approached smoothly by the tracker."""
+        old = getattr(self, "limiter", None)
+        self.safety = safety
+        self.envelope = Envelope(safety.envelope)
+        self.limiter = Limiter(self.envelope, self.dt_s)
+        self.guard = SetpointGuard(safety.guard, safety.envelope.limits) if old is None \
+            else self._retarget_guard(safety)
+        self.watchdog = Watchdog(safety.watchdog) if old is None else self._retarget_dog(safety)
+        if old is not None:
+            self.limiter.adopt(old)
+
+    def _retarget_guard(self, safety: SafetyConfig) -> SetpointGuard:
+        self.guard.cfg = safety.guard
+        self.guard.set_limits(safety.envelope.limits)
+        return self.guard
+
+    def _retarget_dog(self, safety: SafetyConfig) -> Watchdog:
+        self.watchdog.cfg = safety.watchdog
+        return self.watchdog
 
     # -- configuration --------------------------------------------------------------------
     def set_model(self, model: Model) -> None:
-        """Switch model at run time without a jump: compatible block states are kept and a
-        changed delay is slewed at ``delay_slew``."""
-        self._stepper.set_model(model)
+        """Switch model at run time without a jump: compatible block states are kept, the
+        output is cross-faded from the old model to the new over ``safety.model_ramp_s`` and
+        a changed delay is slewed at ``delay_slew``.  A change during a ramp waits for it."""
+        if self._ramp is not None:
+            self._pending = model
+            return
+        self.stats.model_changes += 1
+        if self.safety.model_ramp_s > 0 and self._t0 is not None:
+            new = copy.deepcopy(self._stepper)
+            new.set_model(model)
+            self._ramp = _ModelRamp(self._stepper, self.safety.model_ramp_s)
+            self._stepper = new
+        else:
+            self._stepper.set_model(model)
         self._tau_target = model.delay_s()
         self._update_tau_flags()
         self.buffer.horizon_s = max(2.0, float(self._tau_target.max()) + 1.0)
@@ -206,9 +281,23 @@ class Emulator:
             raise ConfigError("emulator not started")
         return self._t0 + self._k * self.dt_s
 
-    def push_setpoint(self, t_s: float, pose: np.ndarray) -> bool:
-        """Add a setpoint (stamp in s, pose (6,)); False if its stamp is not newer."""
-        return self.buffer.push(float(t_s), np.asarray(pose, dtype=float))
+    def push_setpoint(self, t_s: float, pose: np.ndarray, quat_norm: float = 1.0,
+                      now_s: float | None = None) -> bool:
+        """Add a setpoint (stamp in s, pose (6,)) through the :class:`SetpointGuard`.
+
+        ``quat_norm`` is the norm of the message's quaternion; ``now_s`` its receive time
+        (enables the future/stale stamp and burst checks).  Returns False when the setpoint
+        was rejected (the reason is counted in ``guard.rejected``); a limited setpoint is
+        pushed in its limited form and counted in ``guard.limited``.
+        """
+        try:
+            t = float(t_s)
+        except (TypeError, ValueError):
+            t = float("nan")
+        res = self.guard.check(t, np.asarray(pose, dtype=float), quat_norm, now_s)
+        for tp, xp in res.points:
+            self.buffer.push(tp, xp)
+        return res.accepted
 
     def advance_to(self, now_s: float) -> list[TickOutput]:
         """Compute every tick with stamp <= ``now_s`` whose input has arrived (or has been
@@ -240,6 +329,21 @@ class Emulator:
 
     def _tick(self) -> TickOutput:
         t_end = self._t0 + self._k * self.dt_s
+        try:
+            pos, vel, acc = self._model_tick(t_end)
+        except (StewartError, ArithmeticError, ValueError, np.linalg.LinAlgError):
+            pos = vel = acc = np.full(6, np.nan)
+            self._recover_model()
+        fade = self.watchdog.update(t_end - float(np.min(self._tau)), self.buffer.latest_t_s)
+        if fade:
+            pos = vel = acc = self._zeros
+        pos, vel, acc = self.limiter.step(pos, vel, acc, force_track=fade)
+        self._k += 1
+        self.stats.ticks += 1
+        self._last = TickOutput(t_end, pos, vel, acc)
+        return self._last
+
+    def _model_tick(self, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         for i in range(self.substeps, 0, -1):
             t = t_end - (i - 1) * self.h_s
             if self._slewing:
@@ -250,11 +354,38 @@ class Emulator:
                 u, v, held = self.buffer.sample(t - self._tau)
             if held:
                 self.stats.underruns += 1
-            pos, vel, acc = self._stepper.step(u, v, self._zeros)
-        self._k += 1
-        self.stats.ticks += 1
-        self._last = TickOutput(t_end, pos, vel, acc)
-        return self._last
+            out = self._stepper.step(u, v, self._zeros)
+            if self._ramp is not None:
+                out = self._ramp.blend(self.h_s, out, u, v, self._zeros)
+        if self._ramp is not None and self._ramp.done:
+            self._ramp = None
+            if self._pending is not None:
+                pending, self._pending = self._pending, None
+                self.set_model(pending)
+        return out
+
+    def _recover_model(self) -> None:
+        """The model raised or diverged: count it and restart it at rest at the output."""
+        self.stats.model_errors += 1
+        self._ramp = None
+        self._stepper = ModelStepper(self.model, self.h_s, pos0=self.limiter.state[0])
+
+    def safety_stats(self) -> dict[str, float | int | str]:
+        """Flat counters of the safety layer (limiter, guard, watchdog)."""
+        ls, g, w = self.limiter.stats, self.guard, self.watchdog
+        out: dict[str, float | int | str] = {
+            "limited_ticks": ls.limited_ticks, "limit_engagements": ls.engagements,
+            "limiting_now": int(self.limiter.tracking), "envelope_breaches": ls.breaches,
+            "leg_check": "kinematics" if self.envelope.leg_check else "off",
+            "setpoints_accepted": g.accepted,
+            "watchdog_trips": w.trips, "watchdog_active": int(w.active),
+            "starved_s": round(w.starved_s, 4) if w.armed else 0.0,
+            "model_errors": self.stats.model_errors, "model_ramping": int(self._ramp is not None)}
+        out.update({f"limited_{k}": v for k, v in sorted(ls.by_reason.items())})
+        out.update({f"breach_{k}": v for k, v in sorted(ls.breach_reasons.items())})
+        out.update({f"rejected_{k}": v for k, v in g.rejected.items()})
+        out.update({f"setpoint_{k}": v for k, v in g.limited.items()})
+        return out
 
     def _slew_tau(self) -> None:
         step = self.delay_slew * self.h_s
