@@ -241,7 +241,7 @@ def _per_period_lines(run: Run, out_dof: str, freq_hz: np.ndarray, t_s=None, x=N
     # Fit the excited lines together with any other frequencies asked for (harmonics): the
     # per-period trend term is not orthogonal to the lines, so leaving them out would leak.
     allf = np.concatenate([lines, extra])
-    if t_s is None:
+    if t_s is None and not _uniform(t_o):
         c = line_coefficients(t_o, y, allf, t0, run.exc.period_s, n)
     else:
         c = grid_line_coefficients(t_o, y, allf, t0, run.exc.period_s, n)
@@ -252,6 +252,13 @@ def _per_period_lines(run: Run, out_dof: str, freq_hz: np.ndarray, t_s=None, x=N
 
 
 _PROJECTORS: dict = {}
+
+
+def _uniform(t_s: np.ndarray) -> bool:
+    """True when stamps are evenly spaced to a thousandth of a step (a grid projector then
+    gives exactly the per-stamp least-squares fit)."""
+    d = np.diff(t_s)
+    return bool(d.size and np.max(np.abs(d - d.mean())) <= 1e-3 * d.mean())
 
 
 def grid_line_coefficients(t_s: np.ndarray, x: np.ndarray, freq_hz: np.ndarray, t0_s: float,
@@ -279,17 +286,22 @@ def grid_line_coefficients(t_s: np.ndarray, x: np.ndarray, freq_hz: np.ndarray, 
 def _projector(t_s, freq_hz, t0_s, period_s, n_periods) -> list:
     w = 2 * np.pi * np.asarray(freq_hz, dtype=float)
     edges = np.searchsorted(t_s, t0_s + period_s * np.arange(n_periods + 1))
-    proj = []
+    proj, seen = [], {}
+    dt = float(np.median(np.diff(t_s[: min(t_s.shape[0], 1000)])))
     for p in range(n_periods):
         sl = slice(edges[p], edges[p + 1])
         tau = t_s[sl] - (t0_s + p * period_s)
         if tau.shape[0] < 2 * w.shape[0] + 4:
             proj.append((sl, None))
             continue
-        ph = np.outer(tau, w)
-        a = np.hstack([np.ones((tau.shape[0], 1)), (tau - 0.5 * period_s)[:, None],
-                       np.cos(ph), np.sin(ph)])
-        proj.append((sl, np.linalg.solve(a.T @ a, a.T)))
+        # On a uniform grid every period sees the same offsets: build its matrix once.
+        key = (tau.shape[0], round(float(tau[0]) / dt, 3))
+        if key not in seen:
+            ph = np.outer(tau, w)
+            a = np.hstack([np.ones((tau.shape[0], 1)), (tau - 0.5 * period_s)[:, None],
+                           np.cos(ph), np.sin(ph)])
+            seen[key] = np.linalg.solve(a.T @ a, a.T)
+        proj.append((sl, seen[key]))
     return proj
 
 
@@ -309,12 +321,13 @@ def _run_channels(i: int, run: Run, dof: str, df: DescribingFunction,
                   cu: np.ndarray) -> list[Channel]:
     f = run.exc.freq_hz
     u_mean = cu.mean(axis=0)
-    h = df.response
-    se_r = df.gain_se if df.gain_se is not None else np.abs(h) * 0.01
-    se_t = (np.radians(df.phase_se_deg) * np.abs(h) if df.phase_se_deg is not None
-            else np.abs(h) * 0.01)
+    # The value comes from the same line fit as every prediction (consistent by construction);
+    # the describing function supplies its standard errors where its lines match.
+    h, se = _stats(_per_period_lines(run, dof, f), 1.0 / u_mean)
+    if df.gain_se is not None and df.freq_hz.shape == f.shape and np.allclose(df.freq_hz, f):
+        se = np.hypot(df.gain_se, np.radians(df.phase_se_deg) * np.abs(df.response))
     ref = np.maximum(np.abs(h), 1e-12)
-    chans = [Channel(dof, "main", i, dof, f, h, np.hypot(se_r, se_t), ref)]
+    chans = [Channel(dof, "main", i, dof, f, h, se, ref)]
     for e in run.out:
         if e == dof:
             continue

@@ -711,7 +711,7 @@ def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
     for z0 in starts:
         try:
             res = optimize.least_squares(resid, z0, bounds=(lo, hi), x_scale=1.0,
-                                         max_nfev=20 if cand.expensive else 400,
+                                         max_nfev=10 if cand.expensive else 400,
                                          diff_step=1e-3)
         except ValueError:
             continue

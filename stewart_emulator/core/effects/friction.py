@@ -94,17 +94,11 @@ class Friction(Block):
 
     def simulate(self, dt_s, pos, vel, acc):
         wn = 2 * math.pi * self.freq_hz
+        zeta, coulomb = self.damping, self.coulomb
         y = np.empty_like(pos, dtype=float)
         v = np.empty_like(y)
         for j in range(pos.shape[1]):
-            col = pos[:, j].tolist()
-            st, ys, vs, xk = (col[0], 0.0), [], [], col[0]
-            for x in col:
-                st = friction_tick(st, xk, x, dt_s, wn, self.damping, self.coulomb)
-                xk = x
-                ys.append(st[0])
-                vs.append(st[1])
-            y[:, j], v[:, j] = ys, vs
+            y[:, j], v[:, j] = _run_column(pos[:, j].tolist(), dt_s, wn, zeta, coulomb)
         a = np.vstack([np.zeros((1, y.shape[1])), np.diff(v, axis=0) / dt_s])
         return y, v, a
 
@@ -114,6 +108,32 @@ class Friction(Block):
         fun = np.vectorize(lambda fi, ai: friction_df(fi, ai, self.freq_hz, self.damping,
                                                       self.coulomb), otypes=[complex])
         return fun(f, amp)
+
+
+def _run_column(xs: list, dt_s: float, wn: float, zeta: float, coulomb: float
+                ) -> tuple[list, list]:
+    """:func:`friction_tick` over a whole column, inlined (the diagnosis runs it often)."""
+    h = dt_s / SUBSTEPS
+    k2, c1 = wn * wn, 2.0 * zeta * wn
+    y, v, xk = xs[0], 0.0, xs[0]
+    ys, vs = [], []
+    frac = [i / SUBSTEPS for i in range(1, SUBSTEPS + 1)]
+    for x1 in xs:
+        dx = x1 - xk
+        for f in frac:
+            drive = k2 * (xk + dx * f - y) - c1 * v
+            if v == 0.0:
+                if -coulomb <= drive <= coulomb:
+                    continue
+                v = h * (drive - coulomb if drive > 0 else drive + coulomb)
+            else:
+                v_new = v + h * (drive - coulomb if v > 0 else drive + coulomb)
+                v = 0.0 if v_new * v < 0.0 else v_new
+            y += h * v
+        xk = x1
+        ys.append(y)
+        vs.append(v)
+    return ys, vs
 
 
 def friction_df(freq_hz: float, amplitude: float, fn_hz: float, damping: float,
