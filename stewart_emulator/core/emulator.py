@@ -228,7 +228,8 @@ class Emulator:
         self.safety = safety
         self.envelope = Envelope(safety.envelope)
         self.limiter = Limiter(self.envelope, self.dt_s)
-        self.guard = SetpointGuard(safety.guard, safety.envelope.limits) if old is None \
+        self.guard = SetpointGuard(safety.guard, safety.envelope.limits,
+                                   safety.envelope.platform) if old is None \
             else self._retarget_guard(safety)
         self.watchdog = Watchdog(safety.watchdog) if old is None else self._retarget_dog(safety)
         if old is not None:
@@ -376,6 +377,7 @@ class Emulator:
         out: dict[str, float | int | str] = {
             "limited_ticks": ls.limited_ticks, "limit_engagements": ls.engagements,
             "limiting_now": int(self.limiter.tracking), "envelope_breaches": ls.breaches,
+            "converging_ticks": ls.converging_ticks,
             "leg_check": "kinematics" if self.envelope.leg_check else "off",
             "setpoints_accepted": g.accepted,
             "watchdog_trips": w.trips, "watchdog_active": int(w.active),

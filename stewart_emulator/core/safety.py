@@ -137,8 +137,8 @@ class EnvelopeConfig:
     leg_vel_frac: float = 0.9
     leg_acc_frac: float = 0.75
     fade_frac: float = 0.5
-    track_kp_1_s: float = 5.0
-    track_tv_s: float = 0.05
+    track_kp_1_s: float = 8.0
+    track_tv_s: float = 0.03
     rejoin_pos_tol: float = 1e-4
     rejoin_vel_tol: float = 2e-3
 
@@ -362,9 +362,12 @@ class LimiterStats:
     ticks: int = 0
     limited_ticks: int = 0
     engagements: int = 0
+    #: ticks outside a just tightened envelope while the tracker brings the output in
+    #: (``converging_ticks``) are not breaches
     by_reason: dict[str, int] = field(default_factory=dict)
     breaches: int = 0
     breach_reasons: dict[str, int] = field(default_factory=dict)
+    converging_ticks: int = 0
 
 
 class Limiter:
@@ -392,6 +395,7 @@ class Limiter:
         self._v = np.zeros(6)
         self._a = np.zeros(6)
         self._started = True  # the host starts at rest at neutral
+        self._converging = False
 
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -410,6 +414,7 @@ class Limiter:
         self._p, self._v, self._a = other.state
         self._started = other._started
         self.tracking = other._started
+        self._converging = True
 
     def step(self, p_in: np.ndarray, v_in: np.ndarray, a_in: np.ndarray,
              force_track: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -448,7 +453,10 @@ class Limiter:
 
     def _check(self, p, v, a) -> None:
         bad = self.env.breach(p, v, a)
-        if bad is not None:
+        if self._converging:
+            self._converging = bad is not None
+            self.stats.converging_ticks += int(self._converging)
+        elif bad is not None:
             self.stats.breaches += 1
             self.stats.breach_reasons[bad] = self.stats.breach_reasons.get(bad, 0) + 1
 
@@ -478,7 +486,7 @@ class Limiter:
         tgt = np.clip(p_in, env.lo_m, env.hi_m)
         moved = tgt != p_in
         if env.legs is not None:
-            scaled = env.legs.scale_into_stroke(tgt, 2.0 * env.cfg.stroke_margin_m)
+            scaled = env.legs.scale_into_stroke(tgt, env.cfg.stroke_margin_m)
             if scaled is not tgt:
                 tgt, moved = scaled, np.ones(6, bool)
         v_ff = np.where(moved, 0.0, np.clip(v_in, -env.vel, env.vel))
@@ -492,7 +500,7 @@ class Limiter:
         frac = cfg.fade_frac if fade else 1.0
         v_max, a_max = frac * env.vel, frac * env.acc
         brake = cfg.brake_frac * env.scales(here)[1] * env.acc
-        e = tgt - self._p
+        e = tgt - (self._p + self._v * dt)  # target at this tick vs. where we would be
         corr = np.sign(e) * np.minimum(cfg.track_kp_1_s * np.abs(e),
                                        np.sqrt(2.0 * brake * frac * np.abs(e)))
         v_ref = np.clip(v_ff + corr, -v_max, v_max)
@@ -523,7 +531,7 @@ class Limiter:
         v_lo = -np.minimum(cap, np.sqrt(2 * b * np.maximum(
             here.length_m - (l0 - half), 0.0)))
         ldot = here.vel_m_s
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             ratio = np.where(ldot > v_hi, v_hi / ldot, np.where(ldot < v_lo, v_lo / ldot, 1.0))
         r = float(np.clip(np.nan_to_num(ratio.min(), nan=1.0), 0.0, 1.0))
         a0 = np.clip(-(1.0 - r) * self._v / dt, -a_max, a_max)
@@ -567,8 +575,8 @@ class GuardConfig:
     max_rate_hz : largest arrival rate (Hz) over a 0.1 s window; beyond it: burst.
     gap_s : a stamp spacing beyond this is a gap: the previous pose is held up to just before
         the new stamp (so the model does not ramp across the gap).
-    absurd_factor : a pose beyond ``absurd_factor`` times the envelope range is rejected;
-        between the range and that it is clipped to the range.
+    absurd_factor : a pose beyond ``absurd_factor`` times the emulated platform's range is
+        rejected; one outside the envelope but not absurd is clipped to the envelope.
     max_step_frac : the largest change between consecutive setpoints, as a fraction of each
         DOF's full range; larger jumps are limited to it (and counted).
     """
@@ -610,8 +618,11 @@ class SetpointGuard:
     LIMITS = ("clipped_pose", "jump_limited", "gap")
 
     def __init__(self, cfg: GuardConfig = GuardConfig(),
-                 limits: AxisLimits = MPI_AXIS_LIMITS.intersect(SRS_HOST_LIMITS)) -> None:
+                 limits: AxisLimits = MPI_AXIS_LIMITS.intersect(SRS_HOST_LIMITS),
+                 platform: AxisLimits = MPI_AXIS_LIMITS) -> None:
         self.cfg = cfg
+        self.absurd_lo = cfg.absurd_factor * np.asarray(platform.pos_lo, float)
+        self.absurd_hi = cfg.absurd_factor * np.asarray(platform.pos_hi, float)
         self.set_limits(limits)
         self.rejected = {k: 0 for k in self.REJECTS}
         self.limited = {k: 0 for k in self.LIMITS}
@@ -664,8 +675,7 @@ class SetpointGuard:
                 return "burst"
         if self._last_t is not None and t_s - self._last_t < self.cfg.min_interval_s:
             return "burst"
-        f = self.cfg.absurd_factor
-        if np.any(pose < f * self.lo) or np.any(pose > f * self.hi):
+        if np.any(pose < self.absurd_lo) or np.any(pose > self.absurd_hi):
             return "absurd_pose"
         return None
 
