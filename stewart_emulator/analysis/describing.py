@@ -76,6 +76,8 @@ DOMAINS: tuple[str, ...] = ("position", "velocity", "acceleration")
 NOISE_BAND_HARMONICS = 3
 #: Non-excited neighbours per side used for a line's noise floor.
 FLOOR_NEIGHBOURS = 4
+#: Lines are searched up to this multiple of the highest strong peak of the input spectrum.
+BAND_FACTOR = 1.5
 
 
 @dataclass(frozen=True)
@@ -213,9 +215,13 @@ def dof_signal(series, dof: str) -> tuple[np.ndarray, np.ndarray, str]:
 # --- period and lines ------------------------------------------------------------------------
 
 
-def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Resample onto a uniform grid at the median step (linear interpolation)."""
+def _uniform(t: np.ndarray, x: np.ndarray,
+             period_s: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Resample onto a uniform grid at the median step (linear interpolation); with
+    ``period_s`` the step is adjusted to divide the period exactly."""
     dt = float(np.median(np.diff(t)))
+    if period_s:
+        dt = period_s / max(round(period_s / dt), 2)
     n = int(math.floor((t[-1] - t[0]) / dt)) + 1
     tu = t[0] + dt * np.arange(n)
     return tu, np.interp(tu, t, x), dt
@@ -230,7 +236,7 @@ def _spectral_peaks(x: np.ndarray, dt: float, n_deriv: int) -> tuple[np.ndarray,
     spec = spec * (2 * np.pi * np.maximum(f, f[1])) ** (2 * (2 - n_deriv))
     spec[0] = 0.0
     floor = float(np.median(spec[1:]))
-    thr = max(floor * 1e3, spec.max() * 1e-5)
+    thr = max(floor * 1e2, spec.max() * 1e-5)
     idx, _ = sps.find_peaks(spec, height=thr)
     # A Hann sidelobe sits >= 31 dB under its main lobe within a few bins: drop such peaks.
     keep = [i for i in idx
@@ -291,44 +297,101 @@ def find_period(t_s: np.ndarray, x: np.ndarray, input_domain: str = "position") 
     Needs at least two whole periods.  Raises :class:`AnalysisError` when the input is not
     periodic.
     """
+    return _period_and_band(t_s, x, input_domain)[0]
+
+
+def _period_and_band(t_s: np.ndarray, x: np.ndarray, input_domain: str,
+                     period_s: float | None = None) -> tuple[float, float]:
+    """Period (s; ``period_s`` when given) and the highest strong spectral peak (Hz)."""
     t, x = _as_pair((t_s, x), "input")
-    tu, xu, dt = _uniform(t, x)
+    g0, g1 = _gap_free_span(t)
+    tu, xu, dt = _uniform(t[g0:g1], x[g0:g1])
+    a, b = _active_span(xu, dt)
+    tu, xu = tu[a:b], xu[a:b]
     freqs, powers = _spectral_peaks(xu, dt, domain_order(input_domain))
+    strong = powers >= powers.max() * 1e-2
+    f_top = float(freqs[strong].max())
+    if period_s:
+        return float(period_s), f_top
     f0 = _fundamental(freqs, powers, 1.0 / (xu.shape[0] * dt))
     period = 1.0 / f0
     if (tu[-1] - tu[0]) < 2 * period * 0.999:
         raise AnalysisError(f"the record ({tu[-1] - tu[0]:.1f} s) holds less than two periods "
                             f"of {period:.2f} s")
-    k_ref = int(round(freqs[np.argmax(powers)] / f0))
-    for _ in range(2):
-        t0, n_per = _steady_window(t, x, period, 0.02)
-        period = _refine_period(t, x, period, k_ref, t0, n_per)
-    return period
+    ks = np.unique(np.round(freqs[strong] / f0).astype(int))
+    for _ in range(3):
+        t0, n_per = _steady_window(t, x, period, 0.02, tighten=False)
+        period = _refine_period(t, x, period, ks, t0, n_per)
+    return period, f_top
 
 
-def _refine_period(t: np.ndarray, x: np.ndarray, period: float, k: int, t0: float,
+def _gap_free_span(t: np.ndarray, factor: float = 10.0) -> tuple[int, int]:
+    """Index span (start, stop) of the longest stretch without a gap of more than ``factor``
+    median steps (a stalled recorder)."""
+    d = np.diff(t)
+    ok = d <= factor * float(np.median(d))
+    if np.all(ok):
+        return 0, t.shape[0]
+    a, b = _longest_run(ok)
+    return a, b + 2
+
+
+def _gap_mask(t: np.ndarray, tu: np.ndarray, factor: float = 10.0) -> np.ndarray:
+    """True on the uniform grid ``tu`` where the samples ``t`` have a gap."""
+    d = np.diff(t)
+    bad = np.flatnonzero(d > factor * float(np.median(d)))
+    mask = np.zeros(tu.shape, bool)
+    for i in bad:
+        mask |= (tu > t[i]) & (tu < t[i + 1])
+    return mask
+
+
+def _active_span(x: np.ndarray, dt: float, window_s: float = 2.0) -> tuple[int, int]:
+    """Index span of the longest stretch where the input moves (moving rms of the change
+    over ``window_s`` above 5% of its largest): a test in one DOF of a longer recording
+    (other DOFs, rest) is analysed on its own."""
+    L = max(4, min(int(round(window_s / dt)), x.shape[0] // 4))
+    d = np.diff(x, prepend=x[0])
+    c = np.concatenate([[0.0], np.cumsum(d * d)])
+    rms = np.sqrt(np.maximum(c[L:] - c[:-L], 0.0) / L)
+    if rms.size == 0 or rms.max() <= 0:
+        return 0, x.shape[0]
+    a, b = _longest_run(rms > 0.05 * rms.max())
+    return a, min(x.shape[0], b + L)
+
+
+def _refine_period(t: np.ndarray, x: np.ndarray, period: float, ks: np.ndarray, t0: float,
                    n_per: int) -> float:
-    """Refine the period from the phase drift of harmonic ``k`` over the steady periods
-    (median of the phase steps between consecutive periods)."""
+    """Refine the period from the phase steps of the lines ``ks`` between consecutive periods.
+
+    Each period is represented by its central half (robust to a misplaced window touching a
+    fade), fitted with all lines at once; per line the step gives a period, combined with
+    weights ``(k |c|)^2`` (higher lines are more precise).
+    """
     if n_per < 2:
         return period
-    c = line_coefficients(t, x, np.array([k / period]), t0, period, n_per)[:, 0]
-    c = c[np.isfinite(c)]
-    if c.size < 2:
+    f = ks / period
+    c = line_coefficients(t, x, f, t0 + 0.25 * period, period, n_per, span=0.5)
+    c = c[np.all(np.isfinite(c), axis=1)]
+    if c.shape[0] < 2:
         return period
-    step = float(np.median(np.angle(c[1:] * np.conj(c[:-1]))))  # rad per period
-    return k / (k / period + step / (2 * np.pi * period))
+    step = np.median(np.angle(c[1:] * np.conj(c[:-1])), axis=0)  # rad per period, per line
+    est = ks / (f + step / (2 * np.pi * period))
+    w = (ks * np.abs(c).mean(axis=0)) ** 2
+    return float(np.sum(w * est) / np.sum(w)) if np.sum(w) > 0 else period
 
 
 def _steady_window(t: np.ndarray, x: np.ndarray, period: float,
-                   tol: float) -> tuple[float, int]:
+                   tol: float, tighten: bool = True) -> tuple[float, int]:
     """Start (s) and count of the whole periods in the longest steady run of the input.
 
     The variance over a moving one-period window is constant where the input is periodic.
-    A first pass keeps windows within ``tol`` of the largest; the tolerance then shrinks to ten
-    times the scatter of that plateau (noise-free inputs: fades are excluded completely).
+    A first pass keeps windows within ``tol`` of the largest; with ``tighten`` the tolerance
+    then shrinks to 20 times the scatter of that plateau, at least 1e-6 (noise-free inputs:
+    fades are excluded to a sample or two; needs a precise period, hence off while the
+    period is refined).
     """
-    tu, xu, dt = _uniform(t, x)
+    tu, xu, dt = _uniform(t, x, period)
     L = max(int(round(period / dt)), 2)
     if xu.shape[0] < L + 1:
         raise AnalysisError("the record is shorter than one period")
@@ -337,14 +400,19 @@ def _steady_window(t: np.ndarray, x: np.ndarray, period: float,
     c2 = np.concatenate([[0.0], np.cumsum(xc * xc)])
     mean = (c1[L:] - c1[:-L]) / L
     var = (c2[L:] - c2[:-L]) / L - mean ** 2
+    gaps = np.concatenate([[0], np.cumsum(_gap_mask(t, tu))])
+    var[(gaps[L:] - gaps[:-L]) > 0] = -np.inf  # no window across a gap in the recording
     k_a, k_b = _longest_run(var >= (1.0 - tol) * var.max())
     ref = float(np.median(var[k_a:k_b + 1]))
     scatter = float(np.median(np.abs(var[k_a:k_b + 1] - ref))) / max(ref, 1e-300)
-    tol_eff = min(tol, max(1e-9, 10.0 * scatter))
-    k_a, k_b = _longest_run(np.abs(var - ref) <= tol_eff * ref)
-    n_per = int(math.floor((k_b - k_a) * dt / period + 1e-9)) + 1
+    if tighten:
+        tol_eff = min(tol, max(1e-6, 20.0 * scatter))
+        k_a, k_b = _longest_run(np.abs(var - ref) <= tol_eff * ref)
+    # A run up to 1% of a period short of a whole one still counts (the tolerance trims the
+    # windows that touch the fades by a sample or two); the periods are centred in the run.
+    n_per = int(math.floor((k_b - k_a) * dt / period + 0.01)) + 1
     slack = (k_b - k_a) * dt - (n_per - 1) * period
-    return float(tu[k_a] + 0.5 * max(slack, 0.0)), n_per
+    return float(tu[k_a] + 0.5 * slack), n_per
 
 
 def _longest_run(mask: np.ndarray) -> tuple[int, int]:
@@ -368,7 +436,8 @@ def _harmonic_spectrum(t: np.ndarray, x: np.ndarray, t0: float, period: float,
 def find_excitation(t_s: np.ndarray, x: np.ndarray, input_domain: str = "position", *,
                     period_s: float | None = None, min_line_db: float = 20.0,
                     steady_tol: float = 0.02, skip_periods: int = 0,
-                    max_freq_hz: float | None = None) -> Excitation:
+                    max_freq_hz: float | None = None,
+                    max_line_range_db: float = 60.0) -> Excitation:
     """Period, excited lines and steady whole periods of a test input.
 
     Parameters
@@ -381,13 +450,18 @@ def find_excitation(t_s: np.ndarray, x: np.ndarray, input_domain: str = "positio
     steady_tol : relative drop of the one-period moving variance tolerated in the steady part.
     skip_periods : whole periods to drop at the start of the steady part (system transient).
     max_freq_hz : ignore lines above this (e.g. the output's Nyquist frequency).
+    max_line_range_db : lines lie within this range below the strongest one, both weighted to
+        the acceleration domain (the test signals' design domain), and below
+        :data:`BAND_FACTOR` times the highest peak within 20 dB of the strongest; weaker or
+        higher periodic content (e.g. interpolation residue of a recorded setpoint, weighted
+        up at high frequencies) is not a line.
 
     Raises
     ------
     AnalysisError : no period, no lines, or fewer than one whole period.
     """
     t, x = _as_pair((t_s, x), "input")
-    period = float(period_s) if period_s else find_period(t, x, input_domain)
+    period, f_top = _period_and_band(t, x, input_domain, period_s)
     t0, n_per = _steady_window(t, x, period, steady_tol)
     if skip_periods:
         t0, n_per = t0 + skip_periods * period, n_per - skip_periods
@@ -399,10 +473,11 @@ def find_excitation(t_s: np.ndarray, x: np.ndarray, input_domain: str = "positio
     power = np.mean(np.abs(spec) ** 2, axis=0) * (
         2 * np.pi * k_all / period) ** (2 * (2 - domain_order(input_domain)))
     power[0] = 0.0
-    cand = np.flatnonzero(power > power.max() * 1e-10)
+    cand = np.flatnonzero(power > power.max() * 10 ** (-max_line_range_db / 10))
     cand = cand[cand >= 1]
     floor = np.array([_local_floor(power, int(k)) for k in cand])
     k = cand[power[cand] > floor * 10 ** (min_line_db / 10)]
+    k = k[k / period <= BAND_FACTOR * f_top]
     if max_freq_hz is not None:
         k = k[k / period <= max_freq_hz]
     if k.size == 0:
@@ -426,24 +501,26 @@ def _local_floor(power: np.ndarray, k: int) -> float:
 
 
 def line_coefficients(t_s: np.ndarray, x: np.ndarray, freq_hz: np.ndarray, t0_s: float,
-                      period_s: float, n_periods: int) -> np.ndarray:
+                      period_s: float, n_periods: int, span: float = 1.0) -> np.ndarray:
     """Least-squares complex amplitudes (p, m) of the lines in each whole period.
 
-    Per period ``[t_p, t_p + T)`` with ``t_p = t0 + p T``, fits
-    ``x ~ a0 + a1 (t - t_p) + sum_i Re(c_i exp(j w_i (t - t_p)))`` at the samples' own stamps.
-    Periods with too few samples give NaN.
+    Per period ``[t_p, t_p + span T)`` with ``t_p = t0 + p T``, fits
+    ``x ~ a0 + a1 (t - t_p) + sum_i Re(c_i exp(j w_i (t - t_p)))`` at the samples' own stamps
+    (``span`` < 1 fits a part of each period only).  Periods with too few samples give NaN.
     """
     w = 2 * np.pi * np.asarray(freq_hz, dtype=float)
     m = w.shape[0]
     out = np.full((n_periods, m), np.nan + 0j)
-    edges = np.searchsorted(t_s, t0_s + period_s * np.arange(n_periods + 1))
+    starts = t0_s + period_s * np.arange(n_periods)
+    lo = np.searchsorted(t_s, starts)
+    hi = np.searchsorted(t_s, starts + span * period_s)
     for p in range(n_periods):
-        sl = slice(edges[p], edges[p + 1])
+        sl = slice(lo[p], hi[p])
         tau = t_s[sl] - (t0_s + p * period_s)
         if tau.shape[0] < 2 * m + 4:
             continue
         ph = np.outer(tau, w)
-        a = np.hstack([np.ones((tau.shape[0], 1)), (tau / period_s - 0.5)[:, None],
+        a = np.hstack([np.ones((tau.shape[0], 1)), (tau / period_s - 0.5 * span)[:, None],
                        np.cos(ph), np.sin(ph)])
         # Over a whole period the columns are nearly orthogonal: normal equations are well
         # conditioned and much faster than an SVD-based solve.
@@ -532,8 +609,8 @@ def estimate_describing_function(
     period_s, skip_periods, min_line_db : passed to :func:`find_excitation`.
     confidence : level of the intervals (0.95).
     drop_transient : drop the first period when its response differs from the later ones by
-        more than six times their own scatter (the system's transient after the fade-in;
-        needs three periods or more).
+        more than the output noise allows (chi-square test at 99.9%; the system's transient
+        after the fade-in; needs three periods or more).
 
     Returns
     -------
@@ -565,24 +642,33 @@ def estimate_describing_function(
         raise AnalysisError("too few samples per period to fit the lines")
     cu, cy = cu[ok], cy[ok]
     first = np.flatnonzero(ok)[0]
-    if drop_transient and _leading_transient(cu, cy):
-        cu, cy, first = cu[1:], cy[1:], first + 1
     t0, n_per = t0 + first * exc.period_s, cu.shape[0]
+    if drop_transient and n_per >= 3:
+        later = _output_noise(t_out, y, t0 + exc.period_s, exc.period_s, n_per - 1,
+                              exc.harmonic, output_domain)  # noise without period 0
+        if _leading_transient(cu, cy, later.floor):
+            cu, cy, t0, n_per = cu[1:], cy[1:], t0 + exc.period_s, n_per - 1
     noise = _output_noise(t_out, y, t0, exc.period_s, n_per, exc.harmonic, output_domain)
     return _assemble(dof, f, cu, cy, noise, exc, t0, input_domain, output_domain,
                      domain or output_domain, confidence)
 
 
-def _leading_transient(cu: np.ndarray, cy: np.ndarray) -> bool:
-    """True when period 0 is an outlier against periods 1.. (a start-up transient)."""
-    if cu.shape[0] < 3:
+def _leading_transient(cu: np.ndarray, cy: np.ndarray, floor: np.ndarray) -> bool:
+    """True when period 0 is an outlier against periods 1.. (a start-up transient).
+
+    The output's deviation in period 0 from the mean of the later periods, over its noise
+    (the output noise floor per period, ``floor``), summed over the lines, is chi-square with
+    ``2 m`` degrees of freedom for a steady system; a start-up transient exceeds its 99.9%
+    point.  Needs three periods or more.
+    """
+    p, m = cy.shape
+    if p < 3:
         return False
-    h = cy / cu
-    ref = h[1:].mean(axis=0)
-    scale = np.maximum(np.abs(ref), 1e-300)
-    spread = np.max(np.abs(h[1:] - ref) / scale, axis=0)
-    dev = np.abs(h[0] - ref) / scale
-    return bool(np.any(dev > 6.0 * spread + 1e-9))
+    y = cy / cu * np.abs(cu[1:]).mean(axis=0)  # output per unit of the mean input
+    ref = y[1:].mean(axis=0)
+    var = np.maximum(floor, 1e-18 * np.abs(ref) ** 2 + 1e-300) * (1.0 + 1.0 / (p - 1))
+    stat = float(np.sum(2.0 * np.abs(y[0] - ref) ** 2 / var))
+    return stat > float(stats.chi2.ppf(0.999, 2 * m))
 
 
 def _keep_below(exc: Excitation, max_freq_hz: float) -> Excitation:

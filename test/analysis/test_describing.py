@@ -200,3 +200,28 @@ def test_most_excited_dof_and_json():
     assert set(doc["lines"][0]) >= {"freq_hz", "gain", "phase_deg", "gain_ci95",
                                     "phase_ci95_deg", "coherence"}
     assert doc["dof"] == "yaw" and 0 <= doc["noise_ratio"] < 1e-6
+
+
+def test_recording_like_the_pipeline():
+    """Epoch stamps (float64 granularity 0.2 us), two DOFs one after the other, exactly two
+    whole periods each, and a recorder stall in the second test."""
+    from stewart_emulator.core.signals import Sequence_, default_multisine
+
+    sig = Sequence_(tuple(default_multisine(d, n_periods=2) for d in ("heave", "pitch")), 1.0)
+    t = 1.797e9 + np.arange(0.0, sig.duration_s, 0.002)
+    u = sig.sample(t - t[0])
+    model = _model({"effect": "platform_filter", "fb_hz": 5.0}, {"effect": "delay", "tau_s": 0.035})
+    pos, _, _ = model.simulate(t - t[0], u)
+    for dof, j in (("heave", 2), ("pitch", 4)):
+        exc = find_excitation(t, u[:, j])
+        assert exc.period_s == pytest.approx(10.0, rel=1e-7)
+        np.testing.assert_array_equal(exc.harmonic, [1, 5, 7, 13, 17, 23, 29, 37, 47, 59, 71])
+        assert exc.n_periods == 2
+    keep = ~((t - t[0] > 40.0) & (t - t[0] < 41.0))  # a 1 s stall inside the pitch test
+    with pytest.raises(AnalysisError):
+        find_excitation(t[keep], u[keep, 4])  # less than two whole periods without a gap
+    df = estimate_describing_function((t[keep], u[keep, 4]), (t[keep], pos[keep, 4]), "pitch",
+                                      period_s=10.0)
+    assert df.n_periods == 1  # the period with the stall is not used
+    gain_err, phase_err = _errors(df, model, "pitch")
+    assert gain_err < 0.3 and phase_err < 3.0
