@@ -148,13 +148,14 @@ def _residual_fn(df: DescribingFunction, model_fn: ModelFn, use: np.ndarray,
                  phase_only: bool) -> Callable[[np.ndarray], np.ndarray]:
     f, h = df.freq_hz[use], df.response[use]
     sg, sp = (s[use] for s in line_sigmas(df))
+    h = np.where(np.isfinite(h) & (np.abs(h) > 0), h, 1e-300)
 
     def residual(p: np.ndarray) -> np.ndarray:
-        hm = model_fn(f, *p)
-        r = np.log(h / np.where(np.abs(hm) > 0, hm, 1e-300))
-        if phase_only:
-            return r.imag / sp
-        return np.concatenate([r.real / sg, r.imag / sp])
+        hm = np.asarray(model_fn(f, *p), dtype=complex)
+        hm = np.where(np.isfinite(hm) & (np.abs(hm) > 0), hm, 1e-300)
+        r = np.log(h / hm)
+        out = r.imag / sp if phase_only else np.concatenate([r.real / sg, r.imag / sp])
+        return np.nan_to_num(out, nan=1e6, posinf=1e6, neginf=-1e6)
 
     return residual
 
@@ -209,8 +210,10 @@ def _param_fit(df, model_fn, r, names, use, n_res, confidence) -> ParamFit:
     cov = np.linalg.pinv(jtj) * max(1.0, chi2_red)
     q = float(stats.t.ppf(0.5 + confidence / 2, dof))
     half = q * np.sqrt(np.maximum(np.diag(cov), 0.0))
-    hm = model_fn(df.freq_hz[use], *r.x)
-    lr = np.log(df.response[use] / hm)
+    hm = np.asarray(model_fn(df.freq_hz[use], *r.x), dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lr = np.log(df.response[use] / hm)
+    lr = np.where(np.isfinite(lr), lr, 0.0)
     return ParamFit(
         names=names, values=r.x.copy(), ci95=np.stack([r.x - half, r.x + half], axis=1),
         cov=cov, chi2_red=chi2_red, dof=dof,
