@@ -22,7 +22,8 @@ class DescribingFunction:
     coherence : (m,) in [0, 1].
     input_amplitude : (m,) position amplitude of the input at each line (m or rad).
     noise_ratio : AGARD-AR-144 noise ratio: output power at non-excited lines over total.
-    nonexcited_power : power at non-excited lines up to the highest excited line's harmonics.
+    nonexcited_power : power at non-excited lines up to the highest excited line's harmonics
+        (output, acceleration domain: (m/s^2)^2 or (rad/s^2)^2; also as a field below).
     domain : derivative domain of the ratio ("position", "velocity", "acceleration").
     period_s : length of one period of the test signal (s).
     extra : method details (see :func:`stewart_emulator.analysis.describing.

@@ -210,7 +210,8 @@ def test_recording_like_the_pipeline():
     sig = Sequence_(tuple(default_multisine(d, n_periods=2) for d in ("heave", "pitch")), 1.0)
     t = 1.797e9 + np.arange(0.0, sig.duration_s, 0.002)
     u = sig.sample(t - t[0])
-    model = _model({"effect": "platform_filter", "fb_hz": 5.0}, {"effect": "delay", "tau_s": 0.035})
+    model = _model({"effect": "platform_filter", "fb_hz": 5.0},
+                   {"effect": "delay", "tau_s": 0.035})
     pos, _, _ = model.simulate(t - t[0], u)
     for dof, j in (("heave", 2), ("pitch", 4)):
         exc = find_excitation(t, u[:, j])
