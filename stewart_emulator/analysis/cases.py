@@ -217,6 +217,10 @@ BLIND_CASES: tuple[tuple[int, str], ...] = tuple(
                                                 "bias", "lowpass")))
 
 
+#: First seed of the held-out cases (never used while tuning the diagnosis).
+HELD_OUT_SEED = 5000
+
+
 def expected_label(case: Case) -> str:
     return "none" if case.expected is None else f"{case.expected[1]} {case.expected[0]}"
 
@@ -229,7 +233,7 @@ def diagnose_case(case: Case, via_bag_dir: Path | None = None):
     if via_bag_dir is not None:
         from stewart_emulator.io.bag import read_topic
 
-        bag = write_case_bag(case, via_bag_dir / f"case_{case.seed}")
+        bag = write_case_bag(case, via_bag_dir / f"case_{case.seed}_{case.kind}")
         sp = read_topic(bag, INPUT_TOPIC)
         out = read_topic(bag, OUTPUT_TOPICS[case.output])
     else:
@@ -297,6 +301,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--confusion", action="store_true", help="diagnose the fixed blind cases")
     p.add_argument("--out", help="Markdown file to write the matrix into (between markers)")
     p.add_argument("--seed", type=int, help="print one case")
+    p.add_argument("--held-out", type=int, metavar="N", default=0,
+                   help="with --confusion: N more cases of every kind on seeds never tuned on")
     a = p.parse_args(argv)
     if a.seed is not None:
         c = make_case(a.seed)
@@ -304,7 +310,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{c.true_params}\n  baseline {c.baseline.describe()}\n  truth {c.truth.describe()}")
     if a.confusion:
         counts, rows = confusion()
-        text = confusion_markdown(counts, rows)
+        text = "### Fixed seeds (the tests)\n\n" + confusion_markdown(counts, rows)
+        if a.held_out:
+            held = tuple((HELD_OUT_SEED + i, k) for i in range(a.held_out)
+                         for k in KINDS)
+            counts, rows = confusion(held)
+            text += (f"\n### Held out: {a.held_out} more of every kind (seeds from "
+                     f"{HELD_OUT_SEED})\n\n" + confusion_markdown(counts, rows))
         if a.out:
             _write_into(Path(a.out), text)
         sys.stdout.write(text)

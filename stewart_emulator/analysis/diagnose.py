@@ -142,6 +142,16 @@ class Candidate:
         """Parameters shown in the JSON (defaults to the fitted ones)."""
         return dict(values)
 
+    def plausible(self, problem: Problem, values: dict) -> bool:
+        """Whether the fitted values show the effect's own signature in the measured band
+        (a candidate that only mimics another one there is never the verdict)."""
+        return True
+
+    @property
+    def structure_cost(self) -> int:
+        """Extra BIC parameters for changing the model's structure (adding a block)."""
+        return 1 if self.action == "add" else 0
+
     def dofs(self, problem: Problem) -> list[str]:
         return [problem.dof]
 
@@ -183,8 +193,26 @@ class AddLinear(Candidate):
     def report_params(self, values):
         return {**self.fixed, **values}
 
+    def plausible(self, problem, values):
+        return _in_band(problem, values) and values.get("damping", 0.0) < PEAK_DAMPING \
+            if self.effect == "resonance" else _in_band(problem, values)
+
     def evidence(self, problem, values):
         return EVIDENCE.get(self.effect, _generic_evidence)(problem, self, values)
+
+
+#: A resonance above this damping ratio has no magnitude peak (it is a low-pass).
+PEAK_DAMPING = 1.0 / math.sqrt(2.0)
+#: Corner frequencies must lie within [lowest line / BAND, highest line * BAND] to be seen.
+BAND = 2.0
+CORNER_PARAMS = ("freq_hz", "fc_hz", "fb_hz")
+
+
+def _in_band(problem: Problem, values: dict) -> bool:
+    """Every corner frequency of ``values`` lies where the measured lines can show it."""
+    f = np.concatenate([ch.freq_hz for ch in problem.meas.channels if ch.kind == "main"])
+    lo, hi = float(f.min()) / BAND, float(f.max()) * BAND
+    return all(lo <= values[n] <= hi for n in CORNER_PARAMS if n in values)
 
 
 class Refit(Candidate):
@@ -733,8 +761,9 @@ def _score(problem, cand, params, res, values, base_chi2, base_error) -> Candida
     f_stat = (drop / k) / max(mf.chi2 / max(n - k, 1), 1e-300)
     p_value = float(stats.f.sf(f_stat, k, max(n - k, 1)))
     fall = base_error - mf.error
-    sig = (p_value < P_SIGNIFICANT and fall >= MIN_FALL * base_error and fall >= MIN_FALL_ABS)
-    bic = mf.chi2 + k * math.log(max(n, 2))
+    sig = (p_value < P_SIGNIFICANT and fall >= MIN_FALL * base_error and fall >= MIN_FALL_ABS
+           and cand.plausible(problem, vals))
+    bic = mf.chi2 + (k + cand.structure_cost) * math.log(max(n, 2))
     return CandidateFit(cand, vals, ci, mf.error, mf.chi2, k, p_value, bic, sig,
                         cand.evidence(problem, vals), tuple(cand.dofs(problem)))
 
