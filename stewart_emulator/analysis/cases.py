@@ -9,14 +9,16 @@ platform pose or an IMU (specific force and body rates, with attitude);
 :func:`write_case_bag` writes that measurement as a real rosbag2/MCAP bag, so that tests read
 only the bag and the baseline model.
 
-``python -m stewart_emulator.analysis.cases --confusion [--out docs/diagnosis.md]`` diagnoses
-a fixed set of seeds and prints (or writes into ``docs/diagnosis.md``) the confusion matrix.
+``python -m stewart_emulator.analysis.cases --confusion [--held-out N] [--pipeline N]
+[--out docs/diagnosis.md]`` diagnoses a fixed set of seeds (and N more of every kind on
+held-out seeds; and the first N fixed cases made by the real pipeline,
+:func:`write_pipeline_bag`) and prints (or writes into ``docs/diagnosis.md``) the confusion
+matrices.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 import time
@@ -208,6 +210,29 @@ def write_case_bag(case: Case, path: str | Path, dt_s: float = 0.004,
     return Path(path)
 
 
+def write_pipeline_bag(case: Case, out_dir: str | Path) -> Path:
+    """Make the case's measurement with the real pipeline (``stewart-emulator run``: rclpy
+    command, emulator, IMU and recorder nodes) emulating the truth model on a rigid host with
+    an ideal IMU; returns the bag.  Runs in real time (about 36 s).
+
+    The ROS layer is imported here only (the analysis never depends on it).
+    """
+    import yaml
+
+    from stewart_emulator.cli.run import run_pipeline
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = {"name": f"case-{case.seed}-{case.kind}", "model": case.truth.to_dict(),
+                "rate_hz": 500, "command_rate_hz": 500, "host": "none",
+                "imu": {"profile": "ideal", "rate_hz": 500, "seed": case.seed},
+                "signals": [{"type": "multisine", "dof": case.dof, "period_s": 10.0,
+                             "n_periods": 3, "fade_s": 2.0}]}
+    path = out / "scenario.yaml"
+    path.write_text(yaml.safe_dump(scenario, sort_keys=False))
+    return run_pipeline(str(path), out)
+
+
 # --- confusion matrix ------------------------------------------------------------------------
 
 #: The fixed seeds of the blind cases: (seed, kind), two of most kinds, three no-effect ones.
@@ -225,15 +250,17 @@ def expected_label(case: Case) -> str:
     return "none" if case.expected is None else f"{case.expected[1]} {case.expected[0]}"
 
 
-def diagnose_case(case: Case, via_bag_dir: Path | None = None):
-    """Measure (through a real bag when ``via_bag_dir`` is given) and diagnose a case."""
+def diagnose_case(case: Case, via_bag_dir: Path | None = None, pipeline: bool = False):
+    """Measure (through a real bag when ``via_bag_dir`` is given, made by the real pipeline
+    when ``pipeline``) and diagnose a case."""
     from stewart_emulator.analysis.compare import make_run, measure
     from stewart_emulator.analysis.diagnose import diagnose
 
     if via_bag_dir is not None:
         from stewart_emulator.io.bag import read_topic
 
-        bag = write_case_bag(case, via_bag_dir / f"case_{case.seed}_{case.kind}")
+        where = via_bag_dir / f"case_{case.seed}_{case.kind}"
+        bag = write_pipeline_bag(case, where) if pipeline else write_case_bag(case, where)
         sp = read_topic(bag, INPUT_TOPIC)
         out = read_topic(bag, OUTPUT_TOPICS[case.output])
     else:
@@ -242,7 +269,7 @@ def diagnose_case(case: Case, via_bag_dir: Path | None = None):
     return meas, diagnose(meas, case.baseline)
 
 
-def confusion(cases=BLIND_CASES) -> tuple[dict, list[dict]]:
+def confusion(cases=BLIND_CASES, pipeline: bool = False) -> tuple[dict, list[dict]]:
     """Diagnose every case; return the confusion counts and one row per case."""
     counts: dict = {}
     rows = []
@@ -250,7 +277,7 @@ def confusion(cases=BLIND_CASES) -> tuple[dict, list[dict]]:
         for seed, kind in cases:
             case = make_case(seed, kind)
             t0 = time.perf_counter()
-            meas, d = diagnose_case(case, Path(tmp))
+            meas, d = diagnose_case(case, Path(tmp), pipeline=pipeline)
             got = "none" if d.verdict is None else \
                 f"{d.verdict.candidate.action} {d.verdict.candidate.effect}"
             exp = expected_label(case)
@@ -303,6 +330,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, help="print one case")
     p.add_argument("--held-out", type=int, metavar="N", default=0,
                    help="with --confusion: N more cases of every kind on seeds never tuned on")
+    p.add_argument("--pipeline", type=int, metavar="N", default=0,
+                   help="with --confusion: also run the first N fixed cases through the real "
+                        "pipeline (stewart-emulator run, real time)")
     a = p.parse_args(argv)
     if a.seed is not None:
         c = make_case(a.seed)
@@ -317,6 +347,10 @@ def main(argv: list[str] | None = None) -> int:
             counts, rows = confusion(held)
             text += (f"\n### Held out: {a.held_out} more of every kind (seeds from "
                      f"{HELD_OUT_SEED})\n\n" + confusion_markdown(counts, rows))
+        if a.pipeline:
+            counts, rows = confusion(BLIND_CASES[:a.pipeline], pipeline=True)
+            text += (f"\n### Through the real pipeline: the first {a.pipeline} fixed cases\n\n"
+                     + confusion_markdown(counts, rows))
         if a.out:
             _write_into(Path(a.out), text)
         sys.stdout.write(text)

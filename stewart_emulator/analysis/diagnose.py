@@ -34,7 +34,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy import optimize, stats
 
-from stewart_emulator.analysis.compare import (Channel, Measurement, channel_value, misfit,
+from stewart_emulator.analysis.compare import (Measurement, channel_value, misfit,
                                                predict_channels, simulate_outputs,
                                                weighted_residuals)
 from stewart_emulator.core.blocks import Block, ParamSpec
