@@ -77,18 +77,22 @@ def simulate_dof(model, dof: str, rate_hz: float = 500.0, **signal_kw):
     return t, u, y, sig
 
 
-def characterize_model(model, dofs: Sequence[str] = DOFS, rate_hz: float = 500.0,
+def characterize_model(model, dofs: Sequence[str] = DOFS, rate_hz: float = 1000.0,
                        period_s: float = 10.0, n_periods: int = 3, lines: str = "combined",
-                       scale: float = 1.0) -> Characterization:
+                       scale: float = 1.0, gain: bool = True) -> Characterization:
     """Describing functions of ``model`` on the test signals and a Table 4 fit per DOF.
 
     Parameters
     ----------
     model : a :class:`~stewart_emulator.core.model.Model` (reduced or ``full_dynamics``).
     dofs : DOFs to excite, one at a time.
-    rate_hz : simulation rate (Hz).
+    rate_hz : simulation rate (Hz).  The default 1 kHz keeps the simulation's own
+        discretisation out of the sub-millisecond heave t_b of the full model (measured on
+        mpi_full.yaml: heave t_b 1.47 / 0.81 / 0.73 ms at 0.5 / 1 / 2 kHz).
     period_s, n_periods, lines, scale : passed to
         :func:`~stewart_emulator.core.signals.default_multisine`.
+    gain : fit a static gain beside ``t_b`` and ``tau`` (see
+        :func:`~stewart_emulator.analysis.fits.fit_first_order_delay`); reported as ``gain``.
 
     Raises
     ------
@@ -106,7 +110,8 @@ def characterize_model(model, dofs: Sequence[str] = DOFS, rate_hz: float = 500.0
         df = estimate_describing_function((t, u[:, j]), (t, y[:, j]), dof,
                                           period_s=sig.period_s)
         cross = _cross_gain(t, u[:, j], y, j, df)
-        out[dof] = DofCharacterization(dof, df, fit_first_order_delay(df), cross)
+        out[dof] = DofCharacterization(dof, df, fit_first_order_delay(df, with_gain=gain),
+                                       cross)
     return Characterization(model.name, out, rate_hz, desc)
 
 

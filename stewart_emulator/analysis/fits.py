@@ -347,34 +347,52 @@ class FirstOrderDelayFit:
     rms_gain_db: float
     rms_phase_deg: float
     n_lines: int
+    gain: float = 1.0
+    gain_ci95: tuple[float, float] = (1.0, 1.0)
 
     def response(self, freq_hz: np.ndarray) -> np.ndarray:
-        return first_order_delay_response(freq_hz, self.t_b_s, self.tau_s)
+        return self.gain * first_order_delay_response(freq_hz, self.t_b_s, self.tau_s)
 
     def to_dict(self) -> dict:
         return {"t_b_s": self.t_b_s, "tau_s": self.tau_s, "t_b_ci95": list(self.t_b_ci95),
-                "tau_ci95": list(self.tau_ci95), "chi2_red": self.chi2_red,
+                "tau_ci95": list(self.tau_ci95), "gain": self.gain,
+                "gain_ci95": list(self.gain_ci95), "chi2_red": self.chi2_red,
                 "rms_gain_db": self.rms_gain_db, "rms_phase_deg": self.rms_phase_deg,
                 "n_lines": self.n_lines}
 
 
 def fit_first_order_delay(df: DescribingFunction, *, use: np.ndarray | None = None,
-                          confidence: float = 0.95) -> FirstOrderDelayFit:
-    """The paper's Table 4 fit: first-order lag ``t_b`` plus delay ``tau``, both >= 0."""
+                          confidence: float = 0.95, with_gain: bool = False
+                          ) -> FirstOrderDelayFit:
+    """The paper's Table 4 fit: first-order lag ``t_b`` plus delay ``tau``, both >= 0.
+
+    ``with_gain`` also fits a static gain ``K`` (``K e^{-tau s} / (t_b s + 1)``): a response
+    whose gain sits a fraction of a percent above one over the band (the full model's PD loop
+    does) would otherwise be read as a smaller ``t_b``; with ``t_b`` below a millisecond that
+    is the whole estimate.
+    """
     sp = line_sigmas(df)[1]
     starts = []
     for t_b in (0.0, 0.003, 0.01, 0.03, 0.1, 0.3):
         base = 1.0 / (2j * np.pi * df.freq_hz * t_b + 1.0)
-        starts.append([t_b, max(_delay_grid_start(df, base, sp, 0.5), 0.0)])
-    r = fit_model_params(df, first_order_delay_response, np.array(starts),
-                         ([0.0, 0.0], [10.0, 10.0]), names=("t_b_s", "tau_s"), use=use,
-                         confidence=confidence)
+        start = [t_b, max(_delay_grid_start(df, base, sp, 0.5), 0.0)]
+        starts.append(start + [1.0] if with_gain else start)
+    if with_gain:
+        r = fit_model_params(
+            df, lambda f, t_b, tau, k: k * first_order_delay_response(f, t_b, tau),
+            np.array(starts), ([0.0, 0.0, 0.0], [10.0, 10.0, 10.0]),
+            names=("t_b_s", "tau_s", "gain"), use=use, confidence=confidence)
+    else:
+        r = fit_model_params(df, first_order_delay_response, np.array(starts),
+                             ([0.0, 0.0], [10.0, 10.0]), names=("t_b_s", "tau_s"), use=use,
+                             confidence=confidence)
     n = int(df.freq_hz.shape[0] if use is None else np.sum(use))
     tb_lo, tb_hi = r.ci("t_b_s")
+    gain = (r["gain"], r.ci("gain")) if with_gain else (1.0, (1.0, 1.0))
     return FirstOrderDelayFit(
         t_b_s=r["t_b_s"], tau_s=r["tau_s"], t_b_ci95=(max(tb_lo, 0.0), tb_hi),
         tau_ci95=r.ci("tau_s"), chi2_red=r.chi2_red, rms_gain_db=r.rms_gain_db,
-        rms_phase_deg=r.rms_phase_deg, n_lines=n)
+        rms_phase_deg=r.rms_phase_deg, n_lines=n, gain=gain[0], gain_ci95=gain[1])
 
 
 def _subset(df: DescribingFunction, use: np.ndarray) -> DescribingFunction:

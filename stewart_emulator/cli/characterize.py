@@ -23,8 +23,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT ('-': stdout)")
     p.add_argument("--dof", action="append", choices=DOFS, help="DOF to characterize "
                    "(repeatable; default: all six)")
-    p.add_argument("--rate", type=float, default=500.0, help="simulation rate in Hz "
-                   "(default: 500)")
+    p.add_argument("--rate", type=float, default=1000.0, help="simulation rate in Hz "
+                   "(default: 1000)")
     p.add_argument("--periods", type=int, default=3, help="whole periods of the 10 s "
                    "multisine (default: 3)")
     p.add_argument("--report", metavar="DIR", help="write an HTML report (Bode plot, table)")

@@ -14,7 +14,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 import yaml
 
-from stewart_emulator.core.blocks import Block, BlockState
+from stewart_emulator.core.blocks import Block, BlockState, DelayLike
 from stewart_emulator.core.dofs import DOFS, dof_index
 from stewart_emulator.core.registry import block_from_dict
 from stewart_emulator.errors import ConfigError
@@ -143,7 +143,7 @@ class Model:
         u_acc = np.gradient(u_vel, dt, axis=0) if u_acc is None else np.asarray(u_acc, float)
         pos, vel, acc = (delay_signal(t, x, self.delay_s()) for x in (u, u_vel, u_acc))
         for b in self.blocks:
-            if b.delay_s:
+            if isinstance(b, DelayLike):  # realised above, at the input
                 continue
             idx = list(b.dof_idx)
             p, v, a = b.simulate(dt, pos[:, idx], vel[:, idx], acc[:, idx])
@@ -193,7 +193,7 @@ class ModelStepper:
         states: list[tuple[Block, BlockState] | None] = []
         x = p0.copy()
         for i, b in enumerate(model.blocks):
-            if b.delay_s or (b.effect == "delay"):
+            if isinstance(b, DelayLike):
                 states.append(None)
                 continue
             idx = list(b.dof_idx)

@@ -52,3 +52,22 @@ def test_full_model_looks_like_table_4():
     assert res.dofs["pitch"].fit.tau_s == pytest.approx(0.035, abs=0.002)
     assert res.dofs["heave"].fit.t_b_s < 0.004
     assert 0.008 < res.dofs["pitch"].fit.t_b_s < 0.02
+
+
+def test_characterize_cli_reproduces_paper_table4(tmp_path):
+    """Issue 3 acceptance: the full model's first-order + delay fits per DOF are within 20%
+    of the paper's Table 4 t_b, and tau within 1 ms of 35 ms."""
+    import json
+
+    from stewart_emulator.cli.main import main
+    from stewart_emulator.resources import config_path
+
+    out = tmp_path / "t4.json"
+    assert main(["characterize", str(config_path("models", "mpi_full.yaml")),
+                 "--json", str(out)]) == 0
+    dofs = json.loads(out.read_text())["dofs"]
+    paper = {"surge": 0.00560, "sway": 0.00561, "heave": 0.00081, "roll": 0.01243,
+             "pitch": 0.01242, "yaw": 0.01398}
+    for dof, t_b in paper.items():
+        assert abs(dofs[dof]["t_b_s"] / t_b - 1) < 0.2, (dof, dofs[dof])
+        assert abs(dofs[dof]["tau_s"] - 0.035) < 0.001, (dof, dofs[dof])

@@ -87,3 +87,14 @@ def test_parameter_change_keeps_output_continuous():
     integral = 0.5 * (vs[1:] + vs[:-1]) * 0.002
     assert np.max(np.abs(np.diff(ys) - integral)) < 2e-5  # a jump of 0.1 mm would show
     # (the acceleration does change at a switch: the emulator ramps such changes)
+
+
+def test_zero_delay_block_is_allowed():
+    m = Model.from_dict({"name": "z", "blocks": [{"effect": "delay", "tau_s": 0.0},
+                                                 {"effect": "platform_filter", "fb_hz": 5.0}]})
+    t = np.arange(0, 1, 0.01)
+    u = np.zeros((len(t), 6))
+    u[:, 0] = np.sin(t)
+    y, _, _ = m.simulate(t, u)
+    st = ModelStepper(m, 0.01)
+    assert np.all(np.isfinite(y)) and st.step(u[1], u[1] * 0, u[1] * 0)[0].shape == (6,)
