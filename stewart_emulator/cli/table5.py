@@ -1,7 +1,7 @@
 """``stewart-emulator table5``: a virtual re-run of the paper's Table 5.
 
 The reduced MPI model (fb 1, 5, 10 Hz, or none: the bare SRS) with tau 0 and 35 ms runs on an
-SRS-like host (24 ms in heave, 23 ms in pitch; ``--host srs`` adds the preset's 10 Hz
+SRS-like host (24 ms in heave, 23 ms in pitch; ``--host srs`` uses the preset with its 14 Hz
 resonance, which reads as some 17 ms of extra delay) and is measured with
 the MPI IMU and the SRS IMU (5 Hz output filter and 22 ms more; its raw output skips the
 filter).  Each configuration is recorded to a bag (setpoint, platform pose, one IMU topic per

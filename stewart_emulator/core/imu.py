@@ -68,14 +68,21 @@ PROFILES: dict[str, SensorProfile] = {
                              raw_latency_s=0.022),
 }
 
-#: Host motion presets.  "srs": 24 ms in translations, 23 ms in rotations (the paper's Table 5
-#: with the MPI IMU) and a slight, well-damped resonance above the test lines.
+#: Host motion presets.  "srs": the SIMONA Research Simulator as the paper measured it with the
+#: MPI IMU: a slight, lightly damped resonance above the test lines (14 Hz, damping 0.1: +2.5 dB
+#: at 7.1 Hz) and transport delays chosen so that the delay fitted to the whole response is
+#: the paper's 24 ms (translations) and 23 ms (rotations) of Table 5: the mode's own phase lag
+#: adds about 2.7 ms to the 21.5 / 20.5 ms pure delays (test_imu checks the fit).
 HOST_PRESETS: dict[str, dict] = {
     "none": {"name": "rigid-host", "blocks": []},
     "srs": {"name": "srs", "blocks": [
+        {"effect": "delay", "tau_s": 0.0215, "dofs": ["surge", "sway", "heave"]},
+        {"effect": "delay", "tau_s": 0.0205, "dofs": ["roll", "pitch", "yaw"]},
+        {"effect": "resonance", "freq_hz": 14.0, "damping": 0.1},
+    ]},
+    "srs_delay_only": {"name": "srs-delay-only", "blocks": [
         {"effect": "delay", "tau_s": 0.024, "dofs": ["surge", "sway", "heave"]},
         {"effect": "delay", "tau_s": 0.023, "dofs": ["roll", "pitch", "yaw"]},
-        {"effect": "resonance", "freq_hz": 10.0, "damping": 0.5},
     ]},
 }
 

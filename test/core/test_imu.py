@@ -1,0 +1,64 @@
+"""The virtual IMU: gravity, attitude, host stage, sensor profiles."""
+
+import numpy as np
+import pytest
+
+from stewart_emulator.analysis.describing import estimate_describing_function
+from stewart_emulator.analysis.fits import fit_delay_given_fb
+from stewart_emulator.core.imu import VirtualImu, host_model, profile
+from stewart_emulator.core.signals import default_multisine
+from stewart_emulator.errors import ConfigError
+
+
+def feed(imu, pose_fn, t_end, dt=0.002):
+    out = []
+    for k in range(int(t_end / dt) + 1):
+        t = k * dt
+        pose, vel, acc = pose_fn(t)
+        imu.push_platform("pose", t, pose)
+        imu.push_platform("twist", t, vel)
+        imu.push_platform("accel", t, acc)
+        out += imu.advance_to(t)
+    return out
+
+
+def test_at_rest_and_tilted_reads_gravity_in_the_sensor_frame():
+    theta = 0.2
+    imu = VirtualImu(host_model("none"), profile("ideal"), 500.0)
+    imu.start(0.0)
+    out = feed(imu, lambda t: (np.array([0, 0, 0, 0, theta, 0.0]), np.zeros(6), np.zeros(6)),
+               0.5)
+    f = out[-1].specific_force
+    assert np.allclose(f, [-9.81 * np.sin(theta), 0.0, 9.81 * np.cos(theta)], atol=1e-9)
+    assert np.allclose(out[-1].quat[[1, 3]], [np.sin(theta / 2), np.cos(theta / 2)])
+
+
+@pytest.mark.parametrize("dof,expected_ms", [("heave", 24.0), ("pitch", 23.0)])
+def test_srs_host_preset_shows_the_papers_delays(dof, expected_ms):
+    """The delay fitted to the SRS host's whole response (its mode included) is Table 5's."""
+    sig = default_multisine(dof, period_s=10.0, n_periods=2, fade_s=1.0)
+    t = np.arange(0.0, sig.duration_s, 0.002)
+    u = sig.sample(t)
+    y, _, _ = host_model("srs").simulate(t, u)
+    j = ["surge", "sway", "heave", "roll", "pitch", "yaw"].index(dof)
+    df = estimate_describing_function((t, u[:, j]), (t, y[:, j]), dof, period_s=10.0)
+    fit = fit_delay_given_fb(df, 1000.0)
+    assert abs(fit.tau_s * 1e3 - expected_ms) < 1.0
+    assert 1.1 < df.gain[-1] < 1.5  # the slight resonance at the highest line
+
+
+def test_srs_imu_filters_and_delays_its_output_but_not_raw():
+    prof = profile("srs_imu")
+    assert prof.model().delay_s()[0] == pytest.approx(0.022)
+    h = prof.model().frequency_response([5.0], "heave")[0]
+    assert abs(abs(h) - 1 / np.sqrt(2)) < 1e-9  # 5 Hz Butterworth: -3 dB at 5 Hz
+    assert abs(prof.model(raw=True).frequency_response([5.0], "heave")[0]) == pytest.approx(1)
+
+
+def test_bad_presets_are_clear_errors():
+    with pytest.raises(ConfigError, match="unknown host preset"):
+        host_model("simona")
+    with pytest.raises(ConfigError, match="unknown IMU profile"):
+        profile("adis")
+    with pytest.raises(ConfigError, match="linear"):
+        host_model({"name": "x", "blocks": [{"effect": "rate_limit", "max_rate": 1.0}]})
