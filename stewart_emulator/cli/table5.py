@@ -1,8 +1,8 @@
 """``stewart-emulator table5``: a virtual re-run of the paper's Table 5.
 
 The reduced MPI model (fb 1, 5, 10 Hz, or none: the bare SRS) with tau 0 and 35 ms runs on an
-SRS-like host (24 ms in heave, 23 ms in pitch; ``--host srs`` uses the preset with its 14 Hz
-resonance, which reads as some 17 ms of extra delay) and is measured with
+SRS-like host (24 ms in heave, 23 ms in pitch; ``--host srs`` uses the preset whose 14 Hz
+resonance plus shorter pure delays read as the same 24/23 ms) and is measured with
 the MPI IMU and the SRS IMU (5 Hz output filter and 22 ms more; its raw output skips the
 filter).  Each configuration is recorded to a bag (setpoint, platform pose, one IMU topic per
 device) and analysed with the same code as ``stewart-emulator analyse``: the delay is fitted
