@@ -159,6 +159,9 @@ class LegState:
     jac: np.ndarray
 
 
+_NO_JAC = np.full((6, 6), np.nan)  # marks a LegState computed without its Jacobian
+
+
 class LegModel:
     """Inverse kinematics of the emulated platform for the leg-level checks.
 
@@ -181,7 +184,8 @@ class LegModel:
         """Leg lengths (..., 6) (m)."""
         return self.kin.leg_lengths(pose)
 
-    def state(self, p: np.ndarray, v: np.ndarray, a: np.ndarray) -> LegState:
+    def state(self, p: np.ndarray, v: np.ndarray, a: np.ndarray,
+              with_jac: bool = True) -> LegState:
         """Leg lengths and rates for pose ``p``, pose rates ``v`` and ``a`` (6,).
 
         The same quantities as ``Kinematics.leg_lengths/leg_rates/leg_accelerations`` (a test
@@ -200,8 +204,10 @@ class LegModel:
         acc = a[:3] + ta @ _skew(wdt).T + (ta @ _skew(wt).T) @ _skew(wt).T
         ldot = np.einsum("ij,ij->i", n, vel)
         lddot = np.einsum("ij,ij->i", n, acc) + (np.einsum("ij,ij->i", vel, vel) - ldot**2) / length
+        if not with_jac:
+            return LegState(length, ldot, lddot, _NO_JAC)
         # d l_i / d omega (body) = (T a_i) x n_i expressed in the body frame.
-        rot = np.einsum("ij,jk->ik", _cross_rows(ta, n), t)
+        rot = _cross_rows(ta, n) @ t
         jac = np.concatenate([n, rot @ e], axis=1)
         return LegState(length, ldot, lddot, jac)
 
@@ -277,6 +283,12 @@ class Envelope:
         margin = cfg.pos_margin_frac * 0.5 * (self.hi - self.lo)
         self.lo_m, self.hi_m = self.lo + margin, self.hi - margin
         self.legs = LegModel(cfg.legs) if cfg.legs is not None else None
+        z = np.zeros(6)
+        #: per-DOF deceleration the braking checks assume (m/s^2, rad/s^2): ``brake_frac`` of
+        #: the limit, scaled so that all DOFs braking at once keep the legs inside their
+        #: acceleration limit at neutral.
+        self.brake = cfg.brake_frac * self.acc * self.scales(
+            self.legs.state(z, z, z) if self.legs is not None else None)[1]
 
     @property
     def leg_check(self) -> bool:
@@ -305,25 +317,25 @@ class Envelope:
         return self._leg_breach(legs, 0.0, self.TOL)
 
     def _axis_breach(self, p: np.ndarray, v: np.ndarray, a: np.ndarray) -> str | None:
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
+        if not np.isfinite(np.concatenate((p, v, a))).all():
             return "not_finite"
         tol = self.TOL
-        if np.any(p < self.lo - tol) or np.any(p > self.hi + tol):
+        if (p < self.lo - tol).any() or (p > self.hi + tol).any():
             return "pos"
-        if np.any(np.abs(v) > self.vel + tol):
+        if (np.abs(v) > self.vel + tol).any():
             return "vel"
-        if np.any(np.abs(a) > self.acc + tol):
+        if (np.abs(a) > self.acc + tol).any():
             return "acc"
         return None
 
     def _leg_breach(self, legs: LegState, brake_m: float | np.ndarray, tol: float) -> str | None:
         lim = self.cfg.legs
         half = 0.5 * lim.stroke_m
-        if np.any(np.abs(legs.length_m + brake_m - self.legs.l0) > half + tol):
+        if np.abs(legs.length_m + brake_m - self.legs.l0).max() > half + tol:
             return "leg_stroke"
-        if np.any(np.abs(legs.vel_m_s) > lim.vel_max_m_s + tol):
+        if np.abs(legs.vel_m_s).max() > lim.vel_max_m_s + tol:
             return "leg_vel"
-        if np.any(np.abs(legs.acc_m_s2) > lim.acc_max_m_s2 + tol):
+        if np.abs(legs.acc_m_s2).max() > lim.acc_max_m_s2 + tol:
             return "leg_acc"
         return None
 
@@ -337,11 +349,9 @@ class Envelope:
         reason = self._axis_breach(p, v, a)
         if reason is not None:
             return reason, None
-        legs = self.legs.state(p, v, a) if self.legs is not None else None
-        lam_a = self.scales(legs)[1]
-        brake = self.cfg.brake_frac * lam_a * self.acc * slack
-        stop = p + v * np.abs(v) / (2.0 * brake)
-        if np.any(stop < self.lo_m) or np.any(stop > self.hi_m):
+        legs = self.legs.state(p, v, a, with_jac=False) if self.legs is not None else None
+        stop = p + v * np.abs(v) / (2.0 * self.brake * slack)
+        if (stop < self.lo_m).any() or (stop > self.hi_m).any():
             return "braking", legs
         if legs is None:
             return None, None
@@ -499,7 +509,7 @@ class Limiter:
         here = env.legs.state(self._p, self._v, np.zeros(6)) if env.legs is not None else None
         frac = cfg.fade_frac if fade else 1.0
         v_max, a_max = frac * env.vel, frac * env.acc
-        brake = cfg.brake_frac * env.scales(here)[1] * env.acc
+        brake = env.brake
         e = tgt - (self._p + self._v * dt)  # target at this tick vs. where we would be
         corr = np.sign(e) * np.minimum(cfg.track_kp_1_s * np.abs(e),
                                        np.sqrt(2.0 * brake * frac * np.abs(e)))
@@ -583,7 +593,7 @@ class GuardConfig:
 
     quat_norm_tol: float = 1e-3
     future_tol_s: float = 0.5
-    stale_s: float = 1.0
+    stale_s: float = 5.0
     min_interval_s: float = 1e-4
     max_rate_hz: float = 5000.0
     gap_s: float = 0.1

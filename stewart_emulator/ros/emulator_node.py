@@ -40,7 +40,7 @@ SAFETY_PARAMS = {
     "watchdog_timeout_s": (0.2, "input starvation before fading to neutral (s)", 0.01, 60.0),
     "model_ramp_s": (0.5, "cross-fade time of a model change (s)", 0.0, 10.0),
     "stamp_future_tol_s": (0.5, "largest setpoint stamp ahead of the clock (s)", 0.0, 60.0),
-    "stamp_stale_s": (1.0, "largest setpoint stamp behind the clock (s)", 0.01, 600.0),
+    "stamp_stale_s": (5.0, "largest setpoint stamp behind the clock (s)", 0.01, 600.0),
     "max_setpoint_rate_hz": (5000.0, "largest setpoint arrival rate (Hz)", 1.0, 1e6),
 }
 

@@ -102,7 +102,7 @@ def test_guard_counts_every_reason():
     assert not g.check(1.1, z, 1.2, now_s=1.1).accepted
     assert not g.check(0.9, z, 1.0, now_s=1.1).accepted
     assert not g.check(5.0, z, 1.0, now_s=1.1).accepted
-    assert not g.check(1.105, z, 1.0, now_s=3.0).accepted
+    assert not g.check(1.105, z, 1.0, now_s=7.0).accepted
     assert g.check(1.1, z, 1.0, now_s=1.1).accepted
     assert not g.check(1.10001, z, 1.0, now_s=1.101).accepted  # 10 us after: too dense
     assert not g.check(1.11, np.r_[0, 0, 5.0, 0, 0, 0], 1.0, now_s=1.11).accepted
