@@ -51,6 +51,9 @@ MIN_FALL = 0.25
 MIN_FALL_ABS = 0.004
 #: Harmonic-channel chi-square p-value below which distortion counts as detected.
 P_DISTORTION = 1e-4
+#: Simulated (expensive) candidates polished to their optimum; the others are scored at the
+#: best point of their start grid.
+N_POLISH = 3
 #: Time step of the nonlinear candidates' simulations (s); finer grids are decimated.
 NONLINEAR_DT_S = 0.004
 
@@ -378,13 +381,19 @@ class AddCross(Candidate):
 
 
 class AddNonlinear(Candidate):
-    """A nonlinear single-DOF block run in the time domain on the baseline output."""
+    """A nonlinear single-DOF block, run in the time domain.
+
+    ``at="output"`` appends it to the chain (it acts on the simulated baseline output);
+    ``at="input"`` puts it first (on the setpoint, before a linear chain whose analytic
+    response then carries its output to the measured lines).
+    """
 
     expensive = True
 
     def __init__(self, cls: type[Block], starts: Callable[[Problem], dict],
-                 fixed_from: Callable[[Problem], dict] | None = None) -> None:
-        self.cls, self.effect = cls, cls.effect
+                 fixed_from: Callable[[Problem], dict] | None = None,
+                 at: str = "output") -> None:
+        self.cls, self.effect, self.at = cls, cls.effect, at
         self.nests = "resonance" if cls.effect == "friction" else None
         self.start_fn, self.fixed_fn = starts, fixed_from
         self._fixed: dict = {}
@@ -399,20 +408,36 @@ class AddNonlinear(Candidate):
 
     def predict(self, problem, values):
         b = self.block(values, problem.dof)
+        if self.at == "input":
+            return self._predict_at_input(problem, b)
         mains = []
         for outs in problem.base_outputs:
             t, x, dom = outs[problem.dof]
             mains.append((t, _through(b, t, x, dom), dom))
         return problem.replace_main(mains)
 
+    def _predict_at_input(self, problem, b: Block) -> list[np.ndarray]:
+        j = dof_index(problem.dof)
+        outs = [{problem.dof: (r.t_s, _through(b, r.t_s, r.u[:, j], "position"), "position")}
+                for r in problem.meas.runs]
+        pred = []
+        for ch, base in zip(problem.meas.channels, problem.base_pred):
+            if ch.out_dof != problem.dof:
+                pred.append(base)
+                continue
+            h = problem.model.frequency_response(ch.freq_hz, problem.dof)
+            pred.append(channel_value(problem.meas, ch, outs[ch.run]) * h)
+        return pred
+
     def apply(self, model, values, dof):
-        return model.with_block(self.block(values, dof))
+        return model.with_block(self.block(values, dof), 0 if self.at == "input" else None)
 
     def report_params(self, values):
         return {**self._fixed, **values}
 
     def evidence(self, problem, values):
-        return EVIDENCE.get(self.effect, _generic_evidence)(problem, self, values)
+        where = " (at the chain's input)" if self.at == "input" else ""
+        return EVIDENCE.get(self.effect, _generic_evidence)(problem, self, values) + where
 
 
 def _through(block: Block, t: np.ndarray, x: np.ndarray, domain: str) -> np.ndarray:
@@ -547,8 +572,11 @@ def nonlinear_factory(problem: Problem) -> list[Candidate]:
     table = {"rate_limit": (_rate_limit_starts, None), "backlash": (_play_starts, None),
              "hysteresis": (_play_starts, None),
              "friction": (_friction_starts, _friction_fixed)}
-    return [AddNonlinear(EFFECTS[n], s, f) for n, (s, f) in table.items()
-            if n in EFFECTS and n not in have]
+    chain = problem.model.blocks_for(problem.dof)
+    places = ("output", "input") if all(
+        b.linear and not isinstance(b, CrossBlock) for b in chain) else ("output",)
+    return [AddNonlinear(EFFECTS[n], s, f, at) for n, (s, f) in table.items()
+            if n in EFFECTS and n not in have for at in places]
 
 
 #: The candidate library: each entry makes candidates for a problem.
@@ -713,9 +741,20 @@ def _start_points(params: tuple[Param, ...]) -> list[np.ndarray]:
     return [np.asarray(p, float) for p in pts]
 
 
-def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
-                  base_error: float) -> CandidateFit | None:
-    """Fit, bound and score one candidate; None when it cannot be evaluated."""
+@dataclass
+class _Setup:
+    """A candidate's parameters, bounds, residual function and start points."""
+
+    params: tuple
+    lo: tuple
+    hi: tuple
+    values: Callable
+    resid: Callable
+    starts: list
+    grid_cost: float = math.inf
+
+
+def _setup(problem: Problem, cand: Candidate) -> _Setup | None:
     params = cand.params(problem)
     if not params:
         return None
@@ -732,22 +771,37 @@ def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
 
     starts = [np.clip(z0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
               for z0 in _start_points(params)]
-    if cand.expensive:
+    su = _Setup(params, lo, hi, values, resid, starts)
+    if cand.expensive:  # keep the best start of the grid only
         costs = [float(np.sum(resid(z0) ** 2)) for z0 in starts]
-        starts = [starts[int(np.argmin(costs))]]
+        su.starts, su.grid_cost = [starts[int(np.argmin(costs))]], float(min(costs))
+    return su
+
+
+def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
+                  base_error: float, setup: _Setup | None = None,
+                  polish: bool = True) -> CandidateFit | None:
+    """Fit, bound and score one candidate; None when it cannot be evaluated.
+
+    ``polish=False`` scores an expensive candidate at the best point of its start grid
+    (one least-squares step, for the Jacobian) instead of iterating to the optimum.
+    """
+    su = setup or _setup(problem, cand)
+    if su is None:
+        return None
+    nfev = (10 if polish else 1) if cand.expensive else 400
     best = None
-    for z0 in starts:
+    for z0 in su.starts:
         try:
-            res = optimize.least_squares(resid, z0, bounds=(lo, hi), x_scale=1.0,
-                                         max_nfev=10 if cand.expensive else 400,
-                                         diff_step=1e-3)
+            res = optimize.least_squares(su.resid, z0, bounds=(su.lo, su.hi), x_scale=1.0,
+                                         max_nfev=nfev, diff_step=1e-3)
         except ValueError:
             continue
         if best is None or res.cost < best.cost:
             best = res
     if best is None:
         return None
-    return _score(problem, cand, params, best, values, base_chi2, base_error)
+    return _score(problem, cand, su.params, best, su.values, base_chi2, base_error)
 
 
 def _score(problem, cand, params, res, values, base_chi2, base_error) -> CandidateFit:
@@ -902,14 +956,31 @@ def diagnose(meas: Measurement, model: Model,
     """Fit and score every candidate of the library on ``meas`` against ``model``."""
     problem = Problem.build(meas, model)
     base = misfit(meas, problem.base_pred)
-    fits = []
+    fits, costly = [], []
     for factory in (CANDIDATE_FACTORIES if factories is None else factories):
         for cand in factory(problem):
+            if cand.expensive:
+                su = _setup(problem, cand)
+                if su is not None:
+                    costly.append((cand, su))
+                continue
             fit = fit_candidate(problem, cand, base.chi2, base.error)
             if fit is not None:
                 fits.append(fit)
+    # Simulated candidates: polish only the most promising by their start-grid cost.
+    costly.sort(key=lambda cs: cs[1].grid_cost)
+    for i, (cand, su) in enumerate(costly):
+        fit = fit_candidate(problem, cand, base.chi2, base.error, su, polish=i < N_POLISH)
+        if fit is not None:
+            fits.append(fit)
     fits = [_against_nested(f, fits, meas.real_dof) for f in fits]
     fits.sort(key=lambda f: (not f.significant, f.bic))
     verdict = fits[0] if fits and fits[0].significant else None
+    if verdict is not None:
+        # The verdict's error is that of the written model, simulated (what compare shows).
+        applied = verdict.candidate.apply(model, verdict.params, meas.dof)
+        verdict = dataclasses.replace(verdict, error=misfit(meas, problem.resimulate(
+            applied)).error)
+        fits[0] = verdict
     return Diagnosis(meas.dof, base.error, base.reduced_chi2, tuple(fits), verdict,
                      nonlinearity(problem), model)
