@@ -20,7 +20,8 @@ from stewart_emulator.core.stage import SignalStage
 
 def _tick_cost_us(runner, push, n_ticks: int) -> float:
     t = np.arange(n_ticks + 100) * 0.002
-    x = 0.01 * np.sin(2 * np.pi * 1.3 * t)[:, None] * np.ones(6)
+    x = np.zeros((t.shape[0], 6))
+    x[:, 2] = 0.02 * np.sin(2 * np.pi * 1.3 * t)  # a heave test motion, as in the paper
     for i in range(100):
         push(t[i], x[i])
     t0 = time.perf_counter()

@@ -289,6 +289,7 @@ class Envelope:
         #: acceleration limit at neutral.
         self.brake = cfg.brake_frac * self.acc * self.scales(
             self.legs.state(z, z, z) if self.legs is not None else None)[1]
+        self._bound = LegBound(self.legs, self.lo, self.hi) if self.legs is not None else None
 
     @property
     def leg_check(self) -> bool:
@@ -349,12 +350,12 @@ class Envelope:
         reason = self._axis_breach(p, v, a)
         if reason is not None:
             return reason, None
-        legs = self.legs.state(p, v, a, with_jac=False) if self.legs is not None else None
         stop = p + v * np.abs(v) / (2.0 * self.brake * slack)
         if (stop < self.lo_m).any() or (stop > self.hi_m).any():
-            return "braking", legs
-        if legs is None:
+            return "braking", None
+        if self.legs is None or self._deep_inside(p, v, a, slack):
             return None, None
+        legs = self.legs.state(p, v, a, with_jac=False)
         ldot = legs.vel_m_s
         brake_m = ldot * np.abs(ldot) / (2.0 * self.cfg.leg_brake_m_s2 * slack)
         reason = self._leg_breach(legs, brake_m, -self.cfg.stroke_margin_m)
@@ -362,6 +363,49 @@ class Envelope:
             return "leg_braking", legs
         reason = self._leg_breach(legs, 0.0, self.TOL)
         return reason, legs
+
+
+    def _deep_inside(self, p: np.ndarray, v: np.ndarray, a: np.ndarray, slack: float) -> bool:
+        """True when :class:`LegBound` proves every leg check below passes (the common case
+        far from the limits), so the inverse kinematics need not run this tick."""
+        lim, b = self.cfg.legs, self._bound
+        stroke, ldot, lddot = b.bounds(p, v, a)
+        brake_m = ldot * ldot / (2.0 * self.cfg.leg_brake_m_s2 * slack)
+        return bool((stroke + brake_m).max() <= 0.5 * lim.stroke_m - self.cfg.stroke_margin_m
+                    and ldot.max() <= lim.vel_max_m_s and lddot.max() <= lim.acc_max_m_s2)
+
+
+class LegBound:
+    """Cheap upper bounds on leg excursion, speed and acceleration over the per-DOF box.
+
+    With ``J(p)`` the leg Jacobian (leg rates per pose rate, Euler angles) and ``Jmax`` an
+    element-wise bound on ``|J|`` over the box, the mean value theorem along the ray from
+    neutral gives ``|l(p) - l0| <= Jmax |p|``, and ``|l'| <= Jmax |v|``,
+    ``|l''| <= Jmax |a| + K2 (sum |v|)^2`` (``K2`` bounds the curvature term ``J' v``).
+    ``Jmax`` and ``K2`` are maxima over random states in the box (seeded), raised by
+    ``margin``; the exact check still runs wherever a bound is not comfortably met.
+    """
+
+    def __init__(self, legs: LegModel, lo: np.ndarray, hi: np.ndarray, n: int = 1500,
+                 margin: float = 1.5, seed: int = 7) -> None:
+        rng = np.random.default_rng(seed)
+        corners = np.array([np.where(rng.random(6) < 0.5, lo, hi) for _ in range(n // 3)])
+        inside = lo + (hi - lo) * rng.random((n - n // 3, 6))
+        jmax, k2 = np.zeros((6, 6)), 0.0
+        for p in np.concatenate([corners, inside, np.zeros((1, 6))]):
+            v = rng.normal(size=6)
+            st = legs.state(p, v, np.zeros(6))
+            jmax = np.maximum(jmax, np.abs(st.jac))
+            k2 = max(k2, float(np.abs(st.acc_m_s2).max()) / float(np.abs(v).sum()) ** 2)
+        self.jmax = margin * jmax
+        self.k2 = margin * k2
+
+    def bounds(self, p: np.ndarray, v: np.ndarray, a: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Upper bounds (6,) on ``|l - l0|``, ``|l'|`` and ``|l''|`` (m, m/s, m/s^2)."""
+        av = np.abs(v)
+        s = av.sum()
+        return self.jmax @ np.abs(p), self.jmax @ av, self.jmax @ np.abs(a) + self.k2 * s * s
 
 
 @dataclass
@@ -583,6 +627,9 @@ class GuardConfig:
     stale_s : largest stamp behind the receive time (s).
     min_interval_s : smallest stamp spacing accepted (s); closer stamps are a burst.
     max_rate_hz : largest arrival rate (Hz) over a 0.1 s window; beyond it: burst.
+    backlog_age_s : setpoints stamped at least this long before their arrival are a backlog
+        (a stalled executor delivering what queued up, stamps on their grid): the arrival
+        rate is not held against them (stale and spacing checks still apply).
     gap_s : a stamp spacing beyond this is a gap: the previous pose is held up to just before
         the new stamp (so the model does not ramp across the gap).
     absurd_factor : a pose beyond ``absurd_factor`` times the emulated platform's range is
@@ -596,6 +643,7 @@ class GuardConfig:
     stale_s: float = 5.0
     min_interval_s: float = 1e-4
     max_rate_hz: float = 5000.0
+    backlog_age_s: float = 0.05
     gap_s: float = 0.1
     absurd_factor: float = 2.0
     max_step_frac: float = 0.25
@@ -681,7 +729,7 @@ class SetpointGuard:
                 return "future_stamp"
             if t_s < now_s - self.cfg.stale_s:
                 return "stale_stamp"
-            if self._burst(now_s):
+            if t_s > now_s - self.cfg.backlog_age_s and self._burst(now_s):
                 return "burst"
         if self._last_t is not None and t_s - self._last_t < self.cfg.min_interval_s:
             return "burst"

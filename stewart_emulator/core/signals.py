@@ -46,9 +46,11 @@ class PlatformLimits:
     gimbal radius for rotations (an approximation; the leg-level check lives in kinematics).
     """
 
-    pos_lo: tuple[float, ...] = (-0.465, -0.430, -0.250, -math.radians(28), -math.radians(32),
+    # Pitch: +34 deg nose-up / -32 deg in the paper's aerospace axes; REP-103 pitch is
+    # positive nose-down, so -34 / +32 deg here (the same as core/geometry.py).
+    pos_lo: tuple[float, ...] = (-0.465, -0.430, -0.250, -math.radians(28), -math.radians(34),
                                  -math.radians(44))
-    pos_hi: tuple[float, ...] = (0.465, 0.430, 0.250, math.radians(28), math.radians(34),
+    pos_hi: tuple[float, ...] = (0.465, 0.430, 0.250, math.radians(28), math.radians(32),
                                  math.radians(44))
     vel_max: tuple[float, ...] = (0.3, 0.3, 0.3, 0.5, 0.5, 0.5)
     acc_max: tuple[float, ...] = (2.0, 2.0, 2.0, 3.3, 3.3, 3.3)

@@ -177,3 +177,12 @@ def test_invalid_limits_are_refused():
         dataclasses.replace(MPI_AXIS_LIMITS, vel_max=(0.3,) * 5)
     with pytest.raises(ConfigError):
         SafetyConfig(model_ramp_s=-1.0)
+
+
+def test_guard_accepts_the_backlog_of_a_stalled_executor():
+    """A 2 s stall delivers 1000 queued setpoints at once, stamped on their 2 ms grid: all
+    are accepted (a flood of fresh stamps is still a burst, see the test above)."""
+    g = SetpointGuard(GuardConfig(max_rate_hz=1000.0))
+    ok = [g.check(1.0 + 2e-3 * k, np.zeros(6), 1.0, now_s=3.0 + 1e-5 * k).accepted
+          for k in range(1000)]
+    assert all(ok) and g.rejected["burst"] == 0
