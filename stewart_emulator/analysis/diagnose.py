@@ -51,6 +51,9 @@ MIN_FALL = 0.25
 MIN_FALL_ABS = 0.004
 #: Harmonic-channel chi-square p-value below which distortion counts as detected.
 P_DISTORTION = 1e-4
+#: Reduced chi-square of the baseline (line errors plus the modelling floor) up to which the
+#: model counts as explaining the measurement.
+EXPLAINED_CHI2 = 3.0
 #: Simulated (expensive) candidates polished to their optimum; the others are scored at the
 #: best point of their start grid.
 N_POLISH = 3
@@ -227,9 +230,14 @@ class Refit(Candidate):
         self.index, self.old, self.effect, self.names = index, block, block.effect, names
 
     def params(self, problem):
-        return tuple(Param(n, self.old.PARAMS[n],
-                           _block_starts(self.old.PARAMS[n], getattr(self.old, n)))
-                     for n in self.names)
+        return tuple(Param(n, self.old.PARAMS[n], self._starts(n)) for n in self.names)
+
+    def _starts(self, name: str) -> tuple[float, ...]:
+        spec, now = self.old.PARAMS[name], getattr(self.old, name)
+        if self.old.linear or not spec.log:
+            return _block_starts(spec, now)
+        # A simulated refit keeps only its best start: give it a wide grid to choose from.
+        return tuple(v for v in now * np.geomspace(0.1, 3.0, 9) if spec.lo < v < spec.hi)
 
     def new_block(self, values: dict, dof: str) -> Block:
         return self.old.with_dofs([dof]).with_params(**values)
@@ -925,10 +933,18 @@ class Diagnosis:
             "evidence": v.evidence}
         return {"dof": self.dof,
                 "baseline": {"error": float(self.baseline_error),
-                             "reduced_chi2": float(self.baseline_reduced_chi2)},
+                             "reduced_chi2": float(self.baseline_reduced_chi2),
+                             "explained": self.explained},
                 "verdict": verdict, "candidates": [c.to_json() for c in self.candidates],
                 "nonlinearity": {k: (bool(x) if k == "detected" else float(x))
                                  for k, x in self.nonlinearity.items()}}
+
+    @property
+    def explained(self) -> bool:
+        """Whether the baseline explains the measurement: no significant candidate and a
+        reduced chi-square at most ``EXPLAINED_CHI2``.  A null verdict on an unexplained
+        measurement means no single effect of the library accounts for the misfit."""
+        return bool(self.verdict is None and self.baseline_reduced_chi2 <= EXPLAINED_CHI2)
 
     def applied_model(self) -> Model:
         """The model with the verdict applied (the model itself when the verdict is null)."""
@@ -943,8 +959,9 @@ class Diagnosis:
             mark = "*" if c.significant else " "
             lines.append(f" {mark} {c.candidate.action:5s} {c.candidate.effect:16s} "
                          f"error {c.error:.4f}  {c.evidence}")
-        lines.append("verdict: " + ("none (the model explains the measurement)"
-                                    if self.verdict is None else
+        none = ("none (the model explains the measurement)" if self.explained else
+                "none (the model misfits, but no single effect of the library explains it)")
+        lines.append("verdict: " + (none if self.verdict is None else
                                     f"{self.verdict.candidate.action} "
                                     f"{self.verdict.candidate.effect}"))
         return "\n".join(lines)

@@ -33,6 +33,7 @@ def test_json_extends_the_interface(resonance_case):
     case, meas = resonance_case
     doc = D.diagnose(meas, case.baseline).to_json()
     assert set(doc) >= {"dof", "baseline", "verdict", "candidates", "nonlinearity"}
+    assert doc["baseline"]["explained"] is False
     assert doc["dof"] == case.dof and doc["baseline"]["error"] > 0.1
     v = doc["verdict"]
     assert v["effect"] == "resonance" and v["action"] == "add"
@@ -169,3 +170,19 @@ def test_time_residuals_are_reported(resonance_case):
     assert base.t_s.shape == base.measured.shape == base.simulated.shape
     assert np.all(np.diff(base.t_s) > 0)
     assert truth.time_rms_residual < base.time_rms_residual
+
+
+def test_refit_of_a_nonlinear_block():
+    import dataclasses
+
+    from stewart_emulator.core.registry import block_from_dict
+
+    base = Model.reduced(5.0, 0.035).with_block(block_from_dict(
+        {"effect": "rate_limit", "max_rate": 0.06, "dofs": ["heave"]}))
+    truth = base.replace_block(2, base.blocks[2].with_params(max_rate=0.035))
+    case = dataclasses.replace(make_case(1, "none"), dof="heave", baseline=base, truth=truth)
+    d = D.diagnose(_meas(case), base)
+    v = d.verdict
+    assert (v.candidate.action, v.candidate.effect) == ("refit", "rate_limit")
+    assert v.params["max_rate"] == pytest.approx(0.035, rel=0.03)
+    assert v.error < 0.1 * d.baseline_error

@@ -35,6 +35,7 @@ def test_blind_case(seed, kind, tmp_path):
     meas = measure([make_run(setpoint, output, case.dof)], case.dof)
     d = diagnose(meas, case.baseline)
     assert _label(d) == expected_label(case), d.summary()
+    assert d.explained == (case.expected is None)
     if case.expected is None:
         return
     v = d.verdict
@@ -46,5 +47,5 @@ def test_blind_case(seed, kind, tmp_path):
             assert shown[name] == pytest.approx(truth), (name, shown, truth)
     d2 = diagnose(meas, d.applied_model())
     assert d2.baseline_error <= 0.5 * d.baseline_error, (d.baseline_error, d2.baseline_error)
-    assert d2.verdict is None, d2.summary()
+    assert d2.verdict is None and d2.explained, d2.summary()
     assert math.isfinite(d2.baseline_error)
