@@ -66,10 +66,30 @@ def load_measurement(bags, input_topic, output_topic, dof, period_s=None):
                 raise BagFormatError(f"{bag}: no {name} topic {t or ' '.join(DEFAULT_OUTPUTS)}"
                                      f" (topics: {', '.join(sorted(topics)) or 'none'})")
         sp, out = read_topic(bag, in_topic), read_topic(bag, out_topic)
-        dof = dof or most_excited_dof(sp)
+        driven = most_excited_dof(sp)
+        if dof is not None and dof != driven and not _excited(sp, dof, period_s):
+            print(f"note: {dof} is not driven in {bag}; analysing the driven DOF {driven} "
+                  f"(its response in {dof} is a cross-axis channel)", file=sys.stderr)
+            dof = driven
+        dof = dof or driven
         runs.append(make_run(sp, out, dof, label=Path(bag).name or f"run{i}",
                              period_s=period_s))
     return measure(runs, dof)
+
+
+def _excited(setpoint, dof: str, period_s: float | None) -> bool:
+    """Whether the setpoint carries a periodic test signal in ``dof``."""
+    from stewart_emulator.analysis.describing import find_excitation
+    from stewart_emulator.errors import AnalysisError
+
+    x = setpoint.column(dof)
+    if not float(x.max() - x.min()) > 0.0:
+        return False
+    try:
+        find_excitation(setpoint.t_s - setpoint.t_s[0], x, period_s=period_s)
+    except AnalysisError:
+        return False
+    return True
 
 
 def write_json(doc: dict, dest: str | None) -> None:
