@@ -752,8 +752,9 @@ class SetpointGuard:
             self.limited["clipped_pose"] += 1
             why = "clipped_pose"
         if self._last_pose is not None:
-            step = np.clip(clipped - self._last_pose, -self.max_step, self.max_step)
-            if np.any(self._last_pose + step != clipped):
+            raw = clipped - self._last_pose
+            step = np.clip(raw, -self.max_step, self.max_step)
+            if np.any(step != raw):  # (not last + step != clipped: rounding is no jump)
                 self.limited["jump_limited"] += 1
                 why = why or "jump_limited"
                 clipped = self._last_pose + step
