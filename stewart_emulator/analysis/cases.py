@@ -120,8 +120,9 @@ def make_case(seed: int, kind: str | None = None) -> Case:
     rng = np.random.default_rng(seed)
     kind = kind or KINDS[int(rng.integers(len(KINDS)))]
     base = _baseline(rng)
-    dof = ("heave", "pitch", "surge", "roll")[int(rng.integers(4))]
-    output = "pose"
+    dof = DOFS[int(rng.integers(6))]
+    # A third of the single-DOF cases are measured with an IMU (a bias shows on poses only).
+    output = "imu" if kind not in ("bias", "coupling") and rng.random() < 1 / 3 else "pose"
     fb, tau = base.blocks[0].fb_hz, base.blocks[1].tau_s
     if kind == "none":
         return Case(seed, kind, dof, output, base, base, None)

@@ -372,9 +372,13 @@ def simulate_outputs(model: Model, run: Run) -> dict:
 
     Returns DOF -> ``(t_s, x, domain)`` on the setpoint's uniform grid.
     """
-    pos, vel, acc = model.simulate(run.t_s, run.u)
-    by_order = (pos, vel, acc)
-    return {d: (run.t_s, by_order[domain_order(dom)][:, dof_index(d)], dom)
+    return outputs_from_states(run, model.simulate(run.t_s, run.u))
+
+
+def outputs_from_states(run: Run, states: tuple) -> dict:
+    """Simulated ``(pos, vel, acc)`` (each ``(n, 6)``) as DOF -> ``(t_s, x, domain)`` in the
+    domains the run's output was measured in."""
+    return {d: (run.t_s, states[domain_order(dom)][:, dof_index(d)], dom)
             for d, (_, _, dom) in run.out.items()}
 
 

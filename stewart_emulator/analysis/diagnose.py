@@ -35,8 +35,8 @@ import numpy as np
 from scipy import optimize, stats
 
 from stewart_emulator.analysis.compare import (Measurement, channel_value, misfit,
-                                               predict_channels, simulate_outputs,
-                                               weighted_residuals)
+                                               outputs_from_states, predict_channels,
+                                               simulate_outputs, weighted_residuals)
 from stewart_emulator.core.blocks import Block, ParamSpec
 from stewart_emulator.core.dofs import DOFS, dof_index, is_rotation
 from stewart_emulator.core.effects.coupling import CrossBlock
@@ -72,12 +72,16 @@ class Problem:
     model: Model
     base_outputs: list = field(default_factory=list)
     base_pred: list = field(default_factory=list)
+    base_states: list = field(default_factory=list)
     nonlin: dict | None = None
 
     @classmethod
     def build(cls, meas: Measurement, model: Model) -> "Problem":
-        outs = [simulate_outputs(model, r) for r in meas.runs]
-        return cls(meas, model, outs, predict_channels(meas, outs))
+        states = [model.simulate(r.t_s, r.u) for r in meas.runs]
+        outs = [outputs_from_states(r, st) for r, st in zip(meas.runs, states)]
+        j = dof_index(meas.dof)
+        main = [tuple(x[:, j] for x in st) for st in states]
+        return cls(meas, model, outs, predict_channels(meas, outs), main)
 
     @property
     def dof(self) -> str:
@@ -280,9 +284,14 @@ class Refit(Candidate):
         pre, after = self._split(problem)
         key = id(problem)
         if getattr(self, "_pre_key", None) != key:
-            self._pre = [simulate_outputs(pre, r)[problem.dof] for r in problem.meas.runs]
+            j = dof_index(problem.dof)
+            self._pre = [tuple(x[:, j] for x in pre.simulate(r.t_s, r.u))
+                         for r in problem.meas.runs]
             self._pre_key = key
-        mains = [(t, _through(new, t, x, dom), dom) for t, x, dom in self._pre]
+        mains = []
+        for run, states in zip(problem.meas.runs, self._pre):
+            dom = run.out[problem.dof][2]
+            mains.append((run.t_s, _through(new, run.t_s, states, dom), dom))
         pred = problem.replace_main(mains)
         for i, ch in enumerate(problem.meas.channels):
             if ch.out_dof == problem.dof:
@@ -419,15 +428,15 @@ class AddNonlinear(Candidate):
         if self.at == "input":
             return self._predict_at_input(problem, b)
         mains = []
-        for outs in problem.base_outputs:
-            t, x, dom = outs[problem.dof]
-            mains.append((t, _through(b, t, x, dom), dom))
+        for run, states in zip(problem.meas.runs, problem.base_states):
+            dom = run.out[problem.dof][2]
+            mains.append((run.t_s, _through(b, run.t_s, states, dom), dom))
         return problem.replace_main(mains)
 
     def _predict_at_input(self, problem, b: Block) -> list[np.ndarray]:
         j = dof_index(problem.dof)
-        outs = [{problem.dof: (r.t_s, _through(b, r.t_s, r.u[:, j], "position"), "position")}
-                for r in problem.meas.runs]
+        outs = [{problem.dof: (r.t_s, _through(b, r.t_s, _rates(r.t_s, r.u[:, j]), "position"),
+                               "position")} for r in problem.meas.runs]
         pred = []
         for ch, base in zip(problem.meas.channels, problem.base_pred):
             if ch.out_dof != problem.dof:
@@ -448,38 +457,51 @@ class AddNonlinear(Candidate):
         return EVIDENCE.get(self.effect, _generic_evidence)(problem, self, values) + where
 
 
-def _through(block: Block, t: np.ndarray, x: np.ndarray, domain: str) -> np.ndarray:
-    """Run ``block`` on a simulated output given in ``domain`` (integrated to position and
-    differentiated back when the domain is a rate)."""
+def _rates(t: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``(pos, vel, acc)`` of a sampled position, rates by differences (as Model.simulate)."""
+    dt = float(t[1] - t[0])
+    vel = np.gradient(pos, dt)
+    return pos, vel, np.gradient(vel, dt)
+
+
+def _through(block: Block, t: np.ndarray, states: tuple, domain: str) -> np.ndarray:
+    """Run ``block`` on simulated ``(pos, vel, acc)`` of one DOF; return its output in
+    ``domain`` (decimated to ``NONLINEAR_DT_S`` and interpolated back)."""
     dt = float(t[1] - t[0])
     order = ("position", "velocity", "acceleration").index(domain)
     step = max(1, int(round(NONLINEAR_DT_S / dt)))
     if step > 1:
-        fine = _through(block, t[::step], x[::step], domain)
+        fine = _through(block, t[::step], tuple(x[::step] for x in states), domain)
         return np.interp(t, t[::step], fine)
-    pos = x
-    for _ in range(order):
-        pos = np.concatenate([[0.0], np.cumsum(0.5 * (pos[1:] + pos[:-1])) * dt])
-    if order == 0 and block.effect in FAST_KERNELS:
-        return FAST_KERNELS[block.effect](block, dt, pos)
-    vel = np.gradient(pos, dt)
-    y, v, a = block.simulate(dt, pos[:, None], vel[:, None], np.gradient(vel, dt)[:, None])
-    return (y, v, a)[order][:, 0]
+    pos, vel, acc = states
+    if block.effect in FAST_KERNELS:
+        return FAST_KERNELS[block.effect](block, dt, pos, vel, acc)[order]
+    out = block.simulate(dt, pos[:, None], vel[:, None], acc[:, None])
+    return out[order][:, 0]
 
 
-def _rate_limit_kernel(block: Block, dt_s: float, pos: np.ndarray) -> np.ndarray:
-    """Position output of ``rate_limit`` (same rule as its BlockState), in plain floats."""
+def _rate_limit_kernel(block: Block, dt_s: float, pos: np.ndarray, vel: np.ndarray,
+                       acc: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``rate_limit``'s ``(pos, vel, acc)`` by the rule of its BlockState, in plain floats."""
     step = block.max_rate * dt_s
-    yk, out = float(pos[0]), []
-    for x in pos.tolist():
+    yk, vk = float(pos[0]), 0.0
+    ys, vs, accs = [], [], []
+    for x, v_in, a_in in zip(pos.tolist(), vel.tolist(), acc.tolist()):
         d = x - yk
-        yk += step if d > step else (-step if d < -step else d)
-        out.append(yk)
-    return np.asarray(out)
+        dy = step if d > step else (-step if d < -step else d)
+        v_new = dy / dt_s
+        a = (v_new - vk) / dt_s
+        yk += dy
+        vk = v_new
+        free = abs(x - yk) < 1e-12
+        ys.append(yk)
+        vs.append(v_in if free else v_new)
+        accs.append(a_in if free else a)
+    return np.asarray(ys), np.asarray(vs), np.asarray(accs)
 
 
-#: Position-only fast paths for blocks whose own ``simulate`` loops over numpy steps.
-FAST_KERNELS: dict[str, Callable[[Block, float, np.ndarray], np.ndarray]] = {
+#: Fast paths for blocks whose own ``simulate`` loops over numpy steps (same results).
+FAST_KERNELS: dict[str, Callable[..., tuple[np.ndarray, ...]]] = {
     "rate_limit": _rate_limit_kernel}
 
 

@@ -93,7 +93,7 @@ def test_refit_of_a_shared_block_changes_only_the_measured_dof():
     d = D.diagnose(_meas(case), case.baseline)
     new = d.applied_model()
     fbs = {dof: [b.fb_hz for b in new.blocks_for(dof) if b.effect == "platform_filter"]
-           for dof in ("surge", "heave", "yaw")}
+           for dof in ("surge", "sway", "heave", "roll", "pitch", "yaw")}
     assert fbs[case.dof][0] == pytest.approx(case.true_params["fb_hz"], rel=0.05)
     other = "yaw" if case.dof != "yaw" else "surge"
     assert fbs[other] == [case.baseline.blocks[0].fb_hz]
@@ -186,3 +186,18 @@ def test_refit_of_a_nonlinear_block():
     assert (v.candidate.action, v.candidate.effect) == ("refit", "rate_limit")
     assert v.params["max_rate"] == pytest.approx(0.035, rel=0.03)
     assert v.error < 0.1 * d.baseline_error
+
+
+def test_fast_rate_limit_kernel_matches_the_block():
+    from stewart_emulator.core.registry import block_from_dict
+
+    block = block_from_dict({"effect": "rate_limit", "max_rate": 0.05})
+    dt = 0.004
+    t = np.arange(0, 6, dt)
+    pos = 0.02 * np.sin(2 * np.pi * 0.9 * t) + 0.003 * np.sin(2 * np.pi * 5.1 * t)
+    vel = np.gradient(pos, dt)
+    acc = np.gradient(vel, dt)
+    ref = block.simulate(dt, pos[:, None], vel[:, None], acc[:, None])
+    fast = D.FAST_KERNELS["rate_limit"](block, dt, pos, vel, acc)
+    for r, f in zip(ref, fast):
+        assert np.allclose(r[:, 0], f, atol=1e-12)

@@ -152,3 +152,21 @@ def test_bias_shows_only_in_the_mean():
     t, y = sine_response(block, 1.0, 0.01, samples_per_period=100, n_periods=2)
     assert abs(np.mean(y[:-1, 0]) + 0.003) < 1e-9
     assert abs(fundamental(t, y[:, 0], 1.0) - 0.01) < 1e-9
+
+
+@pytest.mark.parametrize("spec", [
+    {"effect": "hysteresis", "width": 0.004},
+    {"effect": "backlash", "width": 0.004},
+    {"effect": "friction", "freq_hz": 5.0, "damping": 0.5, "coulomb": 0.5},
+])
+def test_nonlinear_rates_are_kinematically_consistent(spec):
+    """The output rate integrates to the output position (an IMU sees rates only)."""
+    block = block_from_dict(spec)
+    dt = 0.001
+    t = np.arange(0, 4, dt)
+    pos = (0.02 * np.sin(2 * np.pi * t) + 0.005 * np.sin(2 * np.pi * 3.3 * t))[:, None]
+    vel = np.gradient(pos, dt, axis=0)
+    acc = np.gradient(vel, dt, axis=0)
+    y, v, _ = block.simulate(dt, pos, vel, acc)
+    integrated = y[0, 0] + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:, 0] + v[:-1, 0])) * dt])
+    assert np.max(np.abs(integrated - y[:, 0])) < 0.05 * np.ptp(y[:, 0])

@@ -19,18 +19,23 @@ def play_step(y: float, x: float, half_width: float) -> float:
 
 
 class BacklashState(BlockState):
-    """Output follows the input only after the play is taken up; rates are those of the
-    input while engaged, zero inside the gap."""
+    """Output follows the input only after the play is taken up; the rate is the input's
+    while engaged and zero inside the gap; the acceleration is the rate's change per tick (so
+    an IMU sees the knock of every engagement)."""
 
-    def __init__(self, half_width: float, pos0: np.ndarray) -> None:
-        self.half_width = half_width
+    def __init__(self, half_width: float, dt_s: float, pos0: np.ndarray) -> None:
+        self.half_width, self.dt_s = half_width, dt_s
         self.y = np.asarray(pos0, dtype=float).copy()
+        self.v = np.zeros_like(self.y)
 
     def step(self, pos, vel, acc):
         y_new = np.clip(self.y, pos - self.half_width, pos + self.half_width)
         engaged = y_new != self.y
         self.y = y_new
-        return self.y.copy(), np.where(engaged, vel, 0.0), np.where(engaged, acc, 0.0)
+        v = np.where(engaged, vel, 0.0)
+        a = (v - self.v) / self.dt_s
+        self.v = v
+        return self.y.copy(), v, a
 
     def output(self):
         return self.y.copy()
@@ -58,7 +63,7 @@ class Backlash(Block):
                                  doc="total width of the play")}
 
     def new_state(self, dt_s, pos0):
-        return BacklashState(0.5 * self.width, np.asarray(pos0, dtype=float))
+        return BacklashState(0.5 * self.width, dt_s, np.asarray(pos0, dtype=float))
 
     def simulate(self, dt_s, pos, vel, acc):
         y = np.empty_like(pos, dtype=float)
@@ -72,7 +77,8 @@ class Backlash(Block):
                 yk = y_new
                 out.append(yk)
             y[:, j], engaged[:, j] = out, eng
-        return y, np.where(engaged, vel, 0.0), np.where(engaged, acc, 0.0)
+        v = np.where(engaged, vel, 0.0)
+        return y, v, np.diff(v, axis=0, prepend=np.zeros((1, v.shape[1]))) / dt_s
 
     def frequency_response(self, freq_hz, amplitude=None, dof=None):
         f = np.asarray(freq_hz, dtype=float)

@@ -24,19 +24,25 @@ def dahl_step(s: float, dx: float, transition: float) -> float:
 class HysteresisState(BlockState):
     """State ``s`` per DOF; output ``x - (width/2) s``."""
 
-    def __init__(self, width: float, pos0: np.ndarray) -> None:
+    def __init__(self, width: float, dt_s: float, pos0: np.ndarray) -> None:
         self.half_width = 0.5 * width
         self.transition = max(TRANSITION_FRACTION * width, 1e-12)
+        self.dt_s = dt_s
         self.x = np.asarray(pos0, dtype=float).copy()
         self.s = np.zeros_like(self.x)
+        self.v = np.zeros_like(self.x)
 
     def step(self, pos, vel, acc):
         dx = pos - self.x
         target = np.sign(dx)
         decay = np.exp(-np.abs(dx) / self.transition)
-        self.s = np.where(dx == 0, self.s, target + (self.s - target) * decay)
+        s_new = np.where(dx == 0, self.s, target + (self.s - target) * decay)
+        v = vel - self.half_width * (s_new - self.s) / self.dt_s
+        self.s = s_new
         self.x = pos.copy()
-        return self.output(), vel.copy(), acc.copy()
+        a = (v - self.v) / self.dt_s
+        self.v = v
+        return self.output(), v, a
 
     def output(self):
         return self.x - self.half_width * self.s
@@ -57,7 +63,9 @@ class Hysteresis(Block):
 
     a phase lag and a gain slightly above one that shrink as ``1/A``; the numerical fallback
     (:func:`~stewart_emulator.core.effects.numeric_df.numeric_df`) covers small amplitudes.
-    Rates pass through unchanged (the loop adds a small position offset, not a new rate).
+    Output rates follow the loop: ``x' - (width/2) ds/dt`` with ``ds`` the loop state's change
+    over the tick, small while the loop turns over after a reversal, the input's rate once it
+    has (an IMU sees the loop through them); acceleration is the rate's change per tick.
     """
 
     effect = "hysteresis"
@@ -67,21 +75,25 @@ class Hysteresis(Block):
                                  doc="loop width at large amplitude")}
 
     def new_state(self, dt_s, pos0):
-        return HysteresisState(self.width, np.asarray(pos0, dtype=float))
+        return HysteresisState(self.width, dt_s, np.asarray(pos0, dtype=float))
 
     def simulate(self, dt_s, pos, vel, acc):
         y = np.empty_like(pos, dtype=float)
+        s_all = np.empty_like(y)
         h = 0.5 * self.width
         tr = max(TRANSITION_FRACTION * self.width, 1e-12)
         for j in range(pos.shape[1]):
             col = pos[:, j].tolist()
-            xk, s, out = col[0], 0.0, []
+            xk, s, out, ss = col[0], 0.0, [], []
             for x in col:
                 s = dahl_step(s, x - xk, tr)
                 xk = x
                 out.append(x - h * s)
-            y[:, j] = out
-        return y, vel.copy(), acc.copy()
+                ss.append(s)
+            y[:, j], s_all[:, j] = out, ss
+        v = vel - h * np.diff(s_all, axis=0, prepend=s_all[:1]) / dt_s
+        a = np.vstack([np.zeros((1, v.shape[1])), np.diff(v, axis=0) / dt_s])
+        return y, v, a
 
     def frequency_response(self, freq_hz, amplitude=None, dof=None):
         f = np.asarray(freq_hz, dtype=float)
