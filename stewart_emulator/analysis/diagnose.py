@@ -782,6 +782,7 @@ class _Setup:
     resid: Callable
     starts: list
     grid_cost: float = math.inf
+    bracket: tuple[float, float] | None = None
 
 
 def _setup(problem: Problem, cand: Candidate) -> _Setup | None:
@@ -804,8 +805,39 @@ def _setup(problem: Problem, cand: Candidate) -> _Setup | None:
     su = _Setup(params, lo, hi, values, resid, starts)
     if cand.expensive:  # keep the best start of the grid only
         costs = [float(np.sum(resid(z0) ** 2)) for z0 in starts]
-        su.starts, su.grid_cost = [starts[int(np.argmin(costs))]], float(min(costs))
+        i = int(np.argmin(costs))
+        su.starts, su.grid_cost = [starts[i]], float(costs[i])
+        su.bracket = _bracket(starts, i)
     return su
+
+
+def _bracket(starts: list, i: int) -> tuple[float, float] | None:
+    """For a one-parameter grid, the interval between the best start's neighbours."""
+    if len(starts[0]) != 1 or len(starts) < 3:
+        return None
+    z = sorted(float(s[0]) for s in starts)
+    k = z.index(float(starts[i][0]))
+    return z[max(k - 1, 0)], z[min(k + 1, len(z) - 1)]
+
+
+def _scalar_search(su: _Setup, n_fine: int = 7) -> float:
+    """Coarse-to-fine search of a rough one-parameter cost: a finer grid between the best
+    coarse point's neighbours, then a bounded Brent search around its best point."""
+    def cost(z: float) -> float:
+        return float(np.sum(su.resid(np.array([z])) ** 2))
+
+    a, b = su.bracket
+    best_z, best_c = None, math.inf
+    for _ in range(2):  # two levels of grid refinement
+        grid = np.linspace(a, b, n_fine)
+        costs = [cost(z) for z in grid]
+        k = int(np.argmin(costs))
+        if costs[k] < best_c:
+            best_z, best_c = float(grid[k]), costs[k]
+        a, b = grid[max(k - 1, 0)], grid[min(k + 1, n_fine - 1)]
+    r = optimize.minimize_scalar(cost, bounds=(a, b), method="bounded",
+                                 options={"xatol": 1e-4, "maxiter": 20})
+    return float(r.x) if r.fun <= best_c else best_z
 
 
 def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
@@ -820,8 +852,13 @@ def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
     if su is None:
         return None
     nfev = (10 if polish else 1) if cand.expensive else 400
+    starts = su.starts
+    if cand.expensive and polish and su.bracket is not None:
+        # A simulated one-parameter cost is rough (ticks, knocks): search it without
+        # derivatives between the best grid point's neighbours, then one step for the Jacobian.
+        starts, nfev = [np.array([_scalar_search(su)])], 1
     best = None
-    for z0 in su.starts:
+    for z0 in starts:
         try:
             res = optimize.least_squares(su.resid, z0, bounds=(su.lo, su.hi), x_scale=1.0,
                                          max_nfev=nfev, diff_step=1e-3)
