@@ -121,8 +121,11 @@ def make_case(seed: int, kind: str | None = None) -> Case:
     kind = kind or KINDS[int(rng.integers(len(KINDS)))]
     base = _baseline(rng)
     dof = DOFS[int(rng.integers(6))]
-    # A third of the single-DOF cases are measured with an IMU (a bias shows on poses only).
-    output = "imu" if kind not in ("bias", "coupling") and rng.random() < 1 / 3 else "pose"
+    # A third of the single-DOF cases are measured with an IMU; not a bias (it shows on poses
+    # only), nor the ideal play and rate limiter, whose infinitely stiff transitions put
+    # tick-quantised impulses into the acceleration (docs/diagnosis.md, limitations).
+    imu_ok = kind not in ("bias", "coupling", "rate_limit", "backlash")
+    output = "imu" if imu_ok and rng.random() < 1 / 3 else "pose"
     fb, tau = base.blocks[0].fb_hz, base.blocks[1].tau_s
     if kind == "none":
         return Case(seed, kind, dof, output, base, base, None)

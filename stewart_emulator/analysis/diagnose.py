@@ -131,6 +131,8 @@ class Candidate:
     nests: str | None = None
     #: Each prediction runs a simulation: the host polishes only the best start point.
     expensive: bool = False
+    #: Least-squares evaluations when an expensive candidate is polished.
+    polish_nfev: int = 10
 
     def params(self, problem: Problem) -> tuple[Param, ...]:
         """The parameters to fit, with starting values."""
@@ -851,7 +853,7 @@ def fit_candidate(problem: Problem, cand: Candidate, base_chi2: float,
     su = setup or _setup(problem, cand)
     if su is None:
         return None
-    nfev = (10 if polish else 1) if cand.expensive else 400
+    nfev = (cand.polish_nfev if polish else 1) if cand.expensive else 400
     starts = su.starts
     if cand.expensive and polish and su.bracket is not None:
         # A simulated one-parameter cost is rough (ticks, knocks): search it without
@@ -902,6 +904,57 @@ def _intervals(params, res, scale) -> dict:
         lo, hi = _from_z(p.spec, z - half), _from_z(p.spec, z + half)
         out[p.name] = (lo, hi) if math.isfinite(half) else (-math.inf, math.inf)
     return out
+
+
+class _Simulated(Candidate):
+    """A fitted candidate re-fitted with the whole written model simulated (transients of
+    slow blocks, interactions with nonlinear ones), starting from its fitted values."""
+
+    expensive = True
+    polish_nfev = 6
+
+    def __init__(self, inner: Candidate, values: dict) -> None:
+        self.inner, self.values = inner, dict(values)
+        self.effect, self.action, self.nests = inner.effect, inner.action, inner.nests
+
+    @property
+    def structure_cost(self) -> int:  # type: ignore[override]
+        return self.inner.structure_cost
+
+    def params(self, problem):
+        return tuple(Param(p.name, p.spec, (self.values[p.name],))
+                     for p in self.inner.params(problem))
+
+    def predict(self, problem, values):
+        return problem.resimulate(self.inner.apply(problem.model, values, problem.dof))
+
+    def apply(self, model, values, dof):
+        return self.inner.apply(model, values, dof)
+
+    def evidence(self, problem, values):
+        return self.inner.evidence(problem, values)
+
+    def report_params(self, values):
+        return self.inner.report_params(values)
+
+    def plausible(self, problem, values):
+        return self.inner.plausible(problem, values)
+
+    def dofs(self, problem):
+        return self.inner.dofs(problem)
+
+
+def _refine_by_simulation(problem: Problem, verdict: CandidateFit, base) -> CandidateFit:
+    """The verdict re-fitted on simulations of the written model, so that its parameters,
+    intervals and error are those of the model ``--write-model`` writes (what ``compare``
+    shows); the first fit is kept when the refinement does not improve it."""
+    sim = _Simulated(verdict.candidate, verdict.params)
+    first = dataclasses.replace(verdict, error=misfit(problem.meas, sim.predict(
+        problem, verdict.params)).error)
+    refined = fit_candidate(problem, sim, base.chi2, base.error)
+    if refined is None or not refined.significant or refined.error > first.error:
+        return first
+    return dataclasses.replace(refined, candidate=verdict.candidate)
 
 
 def _against_nested(fit: CandidateFit, fits: list, n: int) -> CandidateFit:
@@ -1053,10 +1106,7 @@ def diagnose(meas: Measurement, model: Model,
     fits.sort(key=lambda f: (not f.significant, f.bic))
     verdict = fits[0] if fits and fits[0].significant else None
     if verdict is not None:
-        # The verdict's error is that of the written model, simulated (what compare shows).
-        applied = verdict.candidate.apply(model, verdict.params, meas.dof)
-        verdict = dataclasses.replace(verdict, error=misfit(meas, problem.resimulate(
-            applied)).error)
+        verdict = _refine_by_simulation(problem, verdict, base)
         fits[0] = verdict
     return Diagnosis(meas.dof, base.error, base.reduced_chi2, tuple(fits), verdict,
                      nonlinearity(problem), model)
