@@ -3,12 +3,13 @@
 1. ``run`` the default scenario (reduced MPI model fb 5 Hz, tau 35 ms, SRS host, MPI IMU; a
    heave then a pitch multisine) on real rclpy nodes, recorded to ``OUT/bag``;
 2. ``analyse`` heave and pitch (describing functions, delay fits, Bode and Nichols plots);
-3. ``diagnose`` the measurement against the model the emulator ran — the IMU sees the host
-   too, so the tool should find what the model lacks — write the fixed model, and
-4. ``compare`` the old and the new model: the error falls.
+3. ``diagnose`` the measurement against the model the emulator ran — the IMU sees the SRS
+   host too (its delay and its slight resonance), so the tool should find what the model
+   lacks — and write the fixed model; a second round diagnoses the fixed model;
+4. ``compare`` the models before and after each fix: the error falls.
 
-Everything lands in OUT: ``bag/``, ``report_<dof>/index.html``, ``diagnosis_<dof>.json``,
-``model_fixed_<dof>.yaml``, ``compare_<dof>/index.html``.
+Everything lands in OUT: ``bag/``, ``report_<dof>/index.html``, ``diagnosis_<dof>_<n>.json``,
+``model_fixed_<dof>_<n>.yaml``, ``compare_<dof>/index.html``.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ def _step(title: str, argv: list[str]) -> int:
 
 def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     model = str(config_path("models", "mpi_reduced_fb5.yaml"))
     if args.bag:
         bag = Path(args.bag)
@@ -63,31 +65,39 @@ def run(args: argparse.Namespace) -> int:
             "--report", str(fresh_path(out / f"report_{dof}"))]) != 0
         if not _have("diagnose"):
             continue
-        fixed = fresh_path(out / f"model_fixed_{dof}.yaml")
-        failures += _step(f"diagnose {dof}", [
-            "diagnose", str(bag), "--model", model, "--dof", dof,
-            "--json", str(out / f"diagnosis_{dof}.json"), "--write-model", str(fixed)]) != 0
-        _say_verdict(out / f"diagnosis_{dof}.json")
-        if _have("compare") and fixed.exists():
-            failures += _step(f"compare {dof}: before and after", [
-                "compare", str(bag), "--model", model, "--model", str(fixed), "--dof", dof,
-                "--json", str(out / f"compare_{dof}.json"),
-                "--report", str(fresh_path(out / f"compare_{dof}"))]) != 0
+        models = [model]
+        for rnd in (1, 2):  # each round adds the most significant missing effect
+            fixed = fresh_path(out / f"model_fixed_{dof}_{rnd}.yaml")
+            report = out / f"diagnosis_{dof}_{rnd}.json"
+            failures += _step(f"diagnose {dof}, round {rnd}", [
+                "diagnose", str(bag), "--model", models[-1], "--dof", dof,
+                "--json", str(report), "--write-model", str(fixed)]) != 0
+            if not _say_verdict(report) or not fixed.exists():
+                break
+            models.append(str(fixed))
+        if _have("compare") and len(models) > 1:
+            argv = ["compare", str(bag), "--dof", dof, "--json", str(out / f"compare_{dof}.json"),
+                    "--report", str(fresh_path(out / f"compare_{dof}"))]
+            for m in models:
+                argv += ["--model", m]
+            failures += _step(f"compare {dof}: the model before and after each fix", argv) != 0
     print(f"\nDone. Open {out}/report_heave/index.html (and the other report folders).",
           file=sys.stderr)
     return 1 if failures else 0
 
 
-def _say_verdict(path: Path) -> None:
+def _say_verdict(path: Path) -> bool:
+    """Print the verdict; True when there was one (something was added)."""
     try:
         d = json.loads(path.read_text())
     except (OSError, ValueError):
-        return
+        return False
     v = d.get("verdict")
     if v is None:
         print("   verdict: the model explains the measurement (nothing to add)", file=sys.stderr)
-        return
+        return False
     params = ", ".join(f"{k} {val:.4g}" for k, val in v.get("params", {}).items())
     print(f"   verdict: {v.get('action')} {v.get('effect')} ({params}); error "
           f"{d.get('baseline', {}).get('error', float('nan')):.3g} -> {v.get('error', 0):.3g}",
           file=sys.stderr)
+    return True

@@ -55,6 +55,11 @@ def main(argv: list[str] | None = None) -> int:
     except StewartError as exc:
         print(f"stewart-emulator {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an output or input path the user gave: unwritable, missing dir
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"stewart-emulator {args.command}: error: cannot access{where}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -69,3 +69,12 @@ def test_bad_input_is_one_line_and_exit_2(case, bags, capsys):
     assert code == 2, (case, err)
     assert len(err) >= 1 and "Traceback" not in "\n".join(err), err
     assert err[-1].startswith("stewart-emulator") or "error" in err[-1], err
+
+
+def test_unwritable_output_path_is_bad_input_not_a_crash(tmp_path):
+    from stewart_emulator.cli.main import main
+    from stewart_emulator.resources import config_path
+
+    rc = main(["characterize", str(config_path("models", "mpi_reduced_fb5.yaml")), "--dof",
+               "heave", "--json", str(tmp_path / "no" / "such" / "dir" / "x.json")])
+    assert rc == 2
