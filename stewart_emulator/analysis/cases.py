@@ -247,7 +247,7 @@ BLIND_CASES: tuple[tuple[int, str], ...] = tuple(
 
 
 #: First seed of the held-out cases (never used while tuning the diagnosis).
-HELD_OUT_SEED = 5000
+HELD_OUT_SEED = 6000
 
 
 def expected_label(case: Case) -> str:
