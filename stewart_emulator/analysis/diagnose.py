@@ -234,6 +234,8 @@ class Refit(Candidate):
 
     def __init__(self, index: int, block: Block, names: tuple[str, ...]) -> None:
         self.index, self.old, self.effect, self.names = index, block, block.effect, names
+        self._pre: list | None = None  # simulated chain before a nonlinear block, per run
+        self._pre_key: int | None = None
 
     def params(self, problem):
         return tuple(Param(n, self.old.PARAMS[n], self._starts(n)) for n in self.names)
@@ -285,7 +287,7 @@ class Refit(Candidate):
     def _predict_nonlinear(self, problem, new: Block) -> list[np.ndarray]:
         pre, after = self._split(problem)
         key = id(problem)
-        if getattr(self, "_pre_key", None) != key:
+        if self._pre_key != key:
             j = dof_index(problem.dof)
             self._pre = [tuple(x[:, j] for x in pre.simulate(r.t_s, r.u))
                          for r in problem.meas.runs]
