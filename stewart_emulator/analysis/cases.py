@@ -332,6 +332,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--confusion", action="store_true", help="diagnose the fixed blind cases")
     p.add_argument("--out", help="Markdown file to write the matrix into (between markers)")
     p.add_argument("--seed", type=int, help="print one case")
+    p.add_argument("--kind", choices=KINDS, help="with --seed: the kind of case (default: "
+                   "drawn from the seed)")
+    p.add_argument("--write", metavar="DIR", help="with --seed: write DIR/bag (the "
+                   "measurement) and DIR/baseline.yaml; the truth stays hidden")
     p.add_argument("--held-out", type=int, metavar="N", default=0,
                    help="with --confusion: N more cases of every kind on seeds never tuned on")
     p.add_argument("--pipeline", type=int, metavar="N", default=0,
@@ -339,9 +343,17 @@ def main(argv: list[str] | None = None) -> int:
                         "pipeline (stewart-emulator run, real time)")
     a = p.parse_args(argv)
     if a.seed is not None:
-        c = make_case(a.seed)
-        print(f"{c.kind}: dof {c.dof}, {c.output}; expected {expected_label(c)} "
-              f"{c.true_params}\n  baseline {c.baseline.describe()}\n  truth {c.truth.describe()}")
+        c = make_case(a.seed, a.kind)
+        if a.write:
+            out = Path(a.write)
+            out.mkdir(parents=True, exist_ok=True)
+            write_case_bag(c, out / "bag")
+            c.baseline.save(out / "baseline.yaml")
+            print(f"wrote {out / 'bag'} and {out / 'baseline.yaml'} (case {a.seed})")
+        else:
+            print(f"{c.kind}: dof {c.dof}, {c.output}; expected {expected_label(c)} "
+                  f"{c.true_params}\n  baseline {c.baseline.describe()}\n  truth "
+                  f"{c.truth.describe()}")
     if a.confusion:
         counts, rows = confusion()
         text = "### Fixed seeds (the tests)\n\n" + confusion_markdown(counts, rows)
