@@ -216,7 +216,7 @@ class AddLinear(Candidate):
 #: A resonance above this damping ratio has no magnitude peak (it is a low-pass).
 PEAK_DAMPING = 1.0 / math.sqrt(2.0)
 #: Corner frequencies must lie within [lowest line / BAND, highest line * BAND] to be seen.
-BAND = 2.0
+BAND = 2.5
 CORNER_PARAMS = ("freq_hz", "fc_hz", "fb_hz")
 
 
@@ -616,6 +616,8 @@ def nonlinear_factory(problem: Problem) -> list[Candidate]:
 #: The candidate library: each entry makes candidates for a problem.
 CANDIDATE_FACTORIES: list[Callable[[Problem], list[Candidate]]] = [
     refit_factory, linear_factory, bias_factory, cross_factory, nonlinear_factory]
+#: what the lookahead tries as the second of two effects (see :func:`_lookahead`)
+LOOKAHEAD_FACTORIES: list[Callable[[Problem], list[Candidate]]] = [refit_factory, linear_factory]
 
 
 # --- evidence sentences ----------------------------------------------------------------------
@@ -1081,10 +1083,57 @@ class Diagnosis:
         return "\n".join(lines)
 
 
+#: The lookahead runs when the best single candidate leaves a reduced chi-square above this,
+#: over the best LOOKAHEAD_K significant candidates, with these (linear) factories.
+LOOKAHEAD_CHI2 = EXPLAINED_CHI2
+LOOKAHEAD_K = 3
+PAIR_TIE = 0.15
+
+
+def _lookahead(meas: Measurement, model: Model, problem: Problem,
+               fits: list[CandidateFit]) -> list[CandidateFit]:
+    """Reorder ``fits`` so that the first is the first step of the best pair of effects.
+
+    Two hidden effects make the best single candidate a compromise (a damped resonance
+    standing in for a delay plus a lightly damped mode): it fits best alone but leads
+    nowhere.  When the best single leaves the data unexplained, each of the top significant
+    candidates is applied and the result diagnosed once more with the linear and refit
+    candidates; the candidate whose pair ends with the smallest error goes first, and its
+    evidence names the second effect.
+    """
+    sig = [f for f in fits if f.significant][:LOOKAHEAD_K]
+    if len(sig) < 2:
+        return fits
+    dof = meas.dof
+    first = misfit(meas, problem.resimulate(sig[0].candidate.apply(model, sig[0].params, dof)))
+    if first.reduced_chi2 <= LOOKAHEAD_CHI2:
+        return fits
+    pairs = []
+    for f in sig:
+        m1 = f.candidate.apply(model, f.params, dof)
+        sub = diagnose(meas, m1, factories=LOOKAHEAD_FACTORIES, lookahead=False)
+        err = sub.verdict.error if sub.verdict is not None else sub.baseline_error
+        pairs.append((err, f, sub.verdict))
+    # Pairs that end within PAIR_TIE of the best are alike to the data: among them the first
+    # step keeps the single candidates' own order (their BIC).
+    top = min(p[0] for p in pairs)
+    best_err, best, second = next(p for p in pairs if p[0] <= (1 + PAIR_TIE) * top)
+    if best is sig[0] or second is None:
+        return fits
+    note = (f"; with {second.candidate.action} {second.candidate.effect} next, the pair "
+            f"explains the data (error {best_err:.3g})")
+    lead = dataclasses.replace(best, evidence=best.evidence + note)
+    return [lead] + [f for f in fits if f is not best]
+
+
 def diagnose(meas: Measurement, model: Model,
-             factories: Sequence[Callable[[Problem], list[Candidate]]] | None = None
-             ) -> Diagnosis:
-    """Fit and score every candidate of the library on ``meas`` against ``model``."""
+             factories: Sequence[Callable[[Problem], list[Candidate]]] | None = None,
+             lookahead: bool = True) -> Diagnosis:
+    """Fit and score every candidate of the library on ``meas`` against ``model``.
+
+    With ``lookahead``, when even the best candidate leaves the measurement unexplained, the
+    first step is chosen as the one that leads to the best pair (:func:`_lookahead`).
+    """
     problem = Problem.build(meas, model)
     base = misfit(meas, problem.base_pred)
     fits, costly = [], []
@@ -1106,6 +1155,8 @@ def diagnose(meas: Measurement, model: Model,
             fits.append(fit)
     fits = [_against_nested(f, fits, meas.real_dof) for f in fits]
     fits.sort(key=lambda f: (not f.significant, f.bic))
+    if lookahead:
+        fits = _lookahead(meas, model, problem, fits)
     verdict = fits[0] if fits and fits[0].significant else None
     if verdict is not None:
         verdict = _refine_by_simulation(problem, verdict, base)

@@ -59,7 +59,7 @@ def test_executor_stall_loses_no_model_time_and_shifts_no_delay(tmp_path):
     assert abs(np.diff(sp.t_s).max() - 0.002) < 2e-6
     y_ref, _, _ = model.simulate(sp.t_s - sp.t_s[0], sp.values)
     ref = np.interp(out.t_s, sp.t_s, y_ref[:, 4])
-    m = out.t_s > sp.t_s[0] + 0.2
+    m = (out.t_s > sp.t_s[0] + 0.2) & (out.t_s <= sp.t_s[-1])  # where the record has input
     assert np.max(np.abs(out.column("pitch")[m] - ref[m])) < 1e-6  # no delay shift
 
 
