@@ -190,12 +190,15 @@ class Emulator:
         tau, so the sampled input time never jumps.
     max_input_wait_s : a tick whose input (``t - tau``) lies beyond the newest setpoint waits
         for it up to this long behind the clock (a stalled process catches up with exact
-        inputs); after that the newest value is held.
+        inputs); after that the newest value is held.  The default 0.25 s covers the stalls
+        measured on the 2-core VMs (a bare sleep loop: 30-55 ms a dozen times in 20 s; the
+        pipeline's executor: up to 170 ms); the price is that during a longer input outage the
+        outputs (the watchdog's fade) leave that much later.
     """
 
     def __init__(self, model: Model, rate_hz: float = 500.0, max_substep_s: float = 0.0025,
                  max_catchup_s: float = 2.0, delay_slew: float = 0.5,
-                 max_input_wait_s: float = 0.1, safety: SafetyConfig | None = None) -> None:
+                 max_input_wait_s: float = 0.25, safety: SafetyConfig | None = None) -> None:
         if not (1.0 <= rate_hz <= 10000.0):
             raise ConfigError(f"rate_hz must be in [1, 10000], got {rate_hz}")
         self.rate_hz = float(rate_hz)

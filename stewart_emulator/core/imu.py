@@ -129,7 +129,7 @@ class VirtualImu:
 
     def __init__(self, host: Model, sensor: SensorProfile, rate_hz: float = 500.0,
                  seed: int = 0, lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 raw: bool = False, max_input_wait_s: float = 0.1) -> None:
+                 raw: bool = False, max_input_wait_s: float = 0.25) -> None:
         self.sensor = sensor
         self.raw = raw
         self.max_input_wait_s = max_input_wait_s

@@ -88,8 +88,12 @@ class EmulatorNode(Node):
         self.safety_values = {k: declare(self, k, spec[0], spec[1], lo=spec[2], hi=spec[3])
                               if len(spec) == 4 else declare(self, k, spec[0], spec[1])
                               for k, spec in SAFETY_PARAMS.items()}
+        wait_s = declare(self, "max_input_wait_s", 0.25, "how long a tick waits for its "
+                         "setpoint after a stall before holding the newest (s)", read_only=True,
+                         lo=0.0, hi=1.0)
         self.emulator = Emulator(model if model is not None else self.cfg.model(),
-                                 self.cfg.rate_hz, safety=safety_from_values(self.safety_values))
+                                 self.cfg.rate_hz, max_input_wait_s=wait_s,
+                                 safety=safety_from_values(self.safety_values))
         self.received = 0
         self.callback_errors = 0
         self._level_seen: dict = {}

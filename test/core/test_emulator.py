@@ -64,7 +64,8 @@ def test_stall_loses_no_model_time_and_no_delay_shift():
 
 
 def test_underrun_holds_latest_setpoint():
-    em = Emulator(Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]}), 100)
+    em = Emulator(Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]}), 100,
+                  max_input_wait_s=0.1)
     em.start(0.0)
     em.push_setpoint(0.0, np.full(6, 1e-5))  # small: the envelope limiter lets it through
     assert len(em.advance_to(0.05)) == 1  # later ticks wait for their input ...
@@ -75,7 +76,7 @@ def test_underrun_holds_latest_setpoint():
 
 
 def test_resync_after_long_suspension():
-    em = Emulator(Model.reduced(5.0, 0.0), 100, max_catchup_s=1.0)
+    em = Emulator(Model.reduced(5.0, 0.0), 100, max_catchup_s=1.0, max_input_wait_s=0.1)
     em.start(0.0)
     em.advance_to(0.5)
     em.advance_to(100.0)

@@ -60,7 +60,8 @@ def test_executor_stall_loses_no_model_time_and_shifts_no_delay(tmp_path):
     y_ref, _, _ = model.simulate(sp.t_s - sp.t_s[0], sp.values)
     ref = np.interp(out.t_s, sp.t_s, y_ref[:, 4])
     m = (out.t_s > sp.t_s[0] + 0.2) & (out.t_s <= sp.t_s[-1])  # where the record has input
-    assert np.max(np.abs(out.column("pitch")[m] - ref[m])) < 1e-6  # no delay shift
+    # a one-tick shift would leave ~1e-4 here; resampling the input on the tick grid ~5e-7
+    assert np.max(np.abs(out.column("pitch")[m] - ref[m])) < 5e-6  # no delay shift
 
 
 def test_imu_at_rest_reads_gravity_and_noise(tmp_path):
