@@ -64,6 +64,23 @@ def sleep_loop_periods_ms(duration_s: float, period_s: float = 0.002) -> np.ndar
     return np.diff(stamps) * 1e3
 
 
+def _start_sleep_loop(duration_s: float):
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; from stewart_emulator.bench.core import "
+            f"sleep_loop_periods_ms as f; np.save(sys.stdout.buffer, f({duration_s!r}))")
+    return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE)
+
+
+def _sleep_loop_result(proc) -> np.ndarray:
+    import io
+
+    out, _ = proc.communicate(timeout=120)
+    periods = np.load(io.BytesIO(out))
+    return periods[len(periods) // 10:]
+
+
 def ros_loop_figures(duration_s: float) -> dict[str, float]:
     """emulator_node at 500 Hz fed by command_node: timer periods, setpoint -> pose latency
     beyond the model delay, and model-time drift; beside a bare sleep loop."""
@@ -105,6 +122,8 @@ def ros_loop_figures(duration_s: float) -> dict[str, float]:
         clock.now().nanoseconds * 1e-9 - time_to_s(m.header.stamp)), 1000)
     for n in (emu, cmd, lis):
         ex.add_node(n)
+    # the bare sleep loop runs at the same time in its own process: the same VM stalls
+    sleeper = _start_sleep_loop(duration_s + 1.0)
     t_end = time.monotonic() + duration_s + 1.0
     while time.monotonic() < t_end:
         ex.spin_once(timeout_sec=0.002)
@@ -116,7 +135,7 @@ def ros_loop_figures(duration_s: float) -> dict[str, float]:
     rclpy.shutdown(context=ctx)
     periods = np.diff(tick_walls[len(tick_walls) // 10:]) * 1e3
     lat_ms = np.array(lat[len(lat) // 10:]) * 1e3
-    sleep = sleep_loop_periods_ms(duration_s)
+    sleep = _sleep_loop_result(sleeper)
     # a pose stamped t reflects the setpoint of t - tau, published at about t - tau: what the
     # pose arrives later than its stamp is the pipeline's own latency beyond the model delay
     del tau_s
