@@ -1,5 +1,5 @@
 """A blind case made by the real pipeline (``stewart-emulator run``, real rclpy nodes, real
-time): opt-in with ``STEWART_PIPELINE_TESTS=1`` (about 40 s per case)."""
+time; about 40 s per case): on by default, ``STEWART_PIPELINE_TESTS=0`` skips them."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 
 from stewart_emulator.analysis.cases import diagnose_case, expected_label, make_case
 
-pytestmark = pytest.mark.skipif(os.environ.get("STEWART_PIPELINE_TESTS") != "1",
-                                reason="set STEWART_PIPELINE_TESTS=1 to run the pipeline")
+pytestmark = pytest.mark.skipif(os.environ.get("STEWART_PIPELINE_TESTS") == "0",
+                                reason="STEWART_PIPELINE_TESTS=0 skips the real-pipeline cases")
 
 
 @pytest.mark.parametrize("seed,kind", [(1005, "resonance"), (1017, "none")])
