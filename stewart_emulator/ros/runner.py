@@ -7,19 +7,17 @@ can run several pipelines one after another).
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import rclpy
 from rclpy.parameter import Parameter
 
 from stewart_emulator.core.scenario import Scenario
 from stewart_emulator.errors import StewartError
 from stewart_emulator.ros.command_node import CommandNode
 from stewart_emulator.ros.emulator_node import EmulatorNode
-from stewart_emulator.ros.executors import make_executor
+from stewart_emulator.ros.executors import ros_context
 from stewart_emulator.ros.imu_node import ImuNode
 from stewart_emulator.ros.recorder_node import RecorderNode
 
@@ -47,26 +45,16 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
     ``progress`` (optional) is called with the fraction done about once a second.
     """
     bag = Path(bag)
-    ctx = rclpy.Context()
-    if domain_id is None and "ROS_DOMAIN_ID" in os.environ:
-        domain_id = int(os.environ["ROS_DOMAIN_ID"])
-    rclpy.init(context=ctx, domain_id=domain_id)
-    ex = make_executor(ctx)
-    nodes = []
-    try:
-        rec = RecorderNode(context=ctx, parameter_overrides=_params(
-            output=str(bag), topics=PIPELINE_TOPICS + ["/stewart/imu/raw", "/diagnostics"]))
-        nodes.append(rec)
-        emu = EmulatorNode(context=ctx, model=sc.model,
-                           parameter_overrides=_params(rate_hz=float(sc.rate_hz)))
-        imu = ImuNode(context=ctx, host=sc.host, parameter_overrides=_params(
-            profile=sc.imu.name, rate_hz=float(sc.imu_rate_hz), seed=int(sc.imu_seed)))
-        cmd = CommandNode(context=ctx, signal=sc.signal, parameter_overrides=_params(
+    with ros_context(domain_id) as (ctx, ex, add):
+        rec = add(RecorderNode(context=ctx, parameter_overrides=_params(
+            output=str(bag), topics=PIPELINE_TOPICS + ["/stewart/imu/raw", "/diagnostics"])))
+        emu = add(EmulatorNode(context=ctx, model=sc.model,
+                               parameter_overrides=_params(rate_hz=float(sc.rate_hz))))
+        add(ImuNode(context=ctx, host=sc.host, parameter_overrides=_params(
+            profile=sc.imu.name, rate_hz=float(sc.imu_rate_hz), seed=int(sc.imu_seed))))
+        cmd = add(CommandNode(context=ctx, signal=sc.signal, parameter_overrides=_params(
             rate_hz=float(sc.command_rate_hz), start_delay_s=float(sc.lead_s),
-            wait_for_subscribers=2))
-        nodes += [emu, imu, cmd]
-        for n in nodes:
-            ex.add_node(n)
+            wait_for_subscribers=2)))
         _wait_for_recorder(ex, rec, discovery_timeout_s)
         t_start = time.monotonic()
         t_end = None
@@ -85,15 +73,6 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
         stats = dict(emu._diag_values())
         rec.close()
         return RunResult(bag, dict(rec.received), wall, stats)
-    finally:
-        for n in nodes:
-            close = getattr(n, "close", None)
-            if callable(close):
-                close()
-            ex.remove_node(n)
-            n.destroy_node()
-        ex.shutdown()
-        rclpy.shutdown(context=ctx)
 
 
 def _wait_for_recorder(ex, rec: RecorderNode, timeout_s: float) -> None:

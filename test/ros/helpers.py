@@ -2,39 +2,9 @@
 
 from __future__ import annotations
 
-import contextlib
-import os
 import time
 
-import rclpy
-
-from stewart_emulator.ros.executors import make_executor
-
-
-@contextlib.contextmanager
-def ros_context():
-    """An initialised rclpy context and an executor on it; everything torn down after."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    ex = make_executor(ctx)
-    nodes = []
-
-    def add(node):
-        nodes.append(node)
-        ex.add_node(node)
-        return node
-
-    try:
-        yield ctx, ex, add
-    finally:
-        for n in nodes:
-            close = getattr(n, "close", None)
-            if callable(close):
-                close()
-            ex.remove_node(n)
-            n.destroy_node()
-        ex.shutdown()
-        rclpy.shutdown(context=ctx)
+from stewart_emulator.ros.executors import ros_context  # noqa: F401  (the tests' context)
 
 
 def spin_until(ex, cond, timeout_s: float, step_s: float = 0.005) -> bool:
