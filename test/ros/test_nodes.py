@@ -52,7 +52,9 @@ def test_executor_stall_loses_no_model_time_and_shifts_no_delay(tmp_path):
         timer.cancel()
         rec.close()
         stats = emu.emulator.stats
-    assert stalls and stats.max_catchup_ticks >= 20  # the stall really happened
+    # the stall really happened and several missed ticks were integrated at once (fewer than
+    # 25: ticks whose delayed input had already arrived ran as the setpoints came in)
+    assert stalls and stats.max_catchup_ticks >= 5
     s = read_topics(bag, topics)
     sp, out = s["/stewart/setpoint"], s["/stewart/platform/pose"]
     assert np.allclose(np.diff(out.t_s), 0.002, atol=2e-6)  # no tick lost
