@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -32,6 +31,7 @@ from stewart_emulator.core.signals import Sequence_, default_multisine
 from stewart_emulator.ros import conversions as cv
 from stewart_emulator.ros.command_node import CommandNode
 from stewart_emulator.ros.emulator_node import EmulatorNode
+from stewart_emulator.ros.executors import make_executor
 from stewart_emulator.ros.node_base import STREAM_QOS
 
 FULL_S, QUICK_S = 300.0, 30.0
@@ -106,7 +106,7 @@ def run_soak(duration_s: float, rate_hz: float = 1000.0, busy: bool = True,
         domain_id = int(os.environ["ROS_DOMAIN_ID"])
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(ctx)
     hog = _busy_core() if busy else None
     nodes: list[Node] = []
     try:
@@ -125,7 +125,8 @@ def run_soak(duration_s: float, rate_hz: float = 1000.0, busy: bool = True,
         t_end = time.monotonic() + duration_s
         while time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.005)
-        emu.get_logger().info(f"safety: { {k: v for k, v in emu.emulator.safety_stats().items() if v} }")
+        active = {k: v for k, v in emu.emulator.safety_stats().items() if v}
+        emu.get_logger().info(f"safety: {active}")
         return _figures(emu, mon, duration_s, rate_hz, busy)
     finally:
         if hog is not None:
