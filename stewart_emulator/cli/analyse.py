@@ -10,11 +10,10 @@ referred back to the input's domain analytically.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
-from pathlib import Path
 
+from stewart_emulator.cli.paths import write_json
 from stewart_emulator.core.dofs import DOFS
 
 COMMAND = "analyse"
@@ -93,12 +92,7 @@ def run(args: argparse.Namespace) -> int:
                        title=f"{dof}: {meta['output_topic']} over {meta['input_topic']}")
     doc = res.to_json()
     print_summary(doc)
-    if args.json:
-        text = json.dumps(doc, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            Path(args.json).write_text(text + "\n")
+    write_json(doc, args.json)
     if args.report:
         path = write_report(res, args.report)
         print(f"report {path}", file=sys.stderr)

@@ -9,11 +9,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import json
 import platform
 import sys
 import time
 
+from stewart_emulator.cli.paths import write_json
 from stewart_emulator.errors import ConfigError
 
 COMMAND = "bench"
@@ -46,11 +46,5 @@ def run(args: argparse.Namespace) -> int:
            "quick": bool(args.quick), "figures": figures, **figures}
     for k, v in sorted(figures.items()):
         print(f"{k:36s} {v:14.4g}")
-    if args.json:
-        text = json.dumps(doc, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            with open(args.json, "w") as fh:
-                fh.write(text + "\n")
+    write_json(doc, args.json)
     return 0

@@ -7,10 +7,9 @@ domain, one DOF at a time) and fits ``1 / (t_b s + 1) e^{-tau s}`` per DOF.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
+from stewart_emulator.cli.paths import write_json
 from stewart_emulator.core.dofs import DOFS, dof_index
 
 COMMAND = "characterize"
@@ -44,12 +43,7 @@ def run(args: argparse.Namespace) -> int:
     res = characterize_model(model, dofs=dofs, rate_hz=args.rate, n_periods=args.periods)
     doc = res.to_json()
     _print_table(doc)
-    if args.json:
-        text = json.dumps(doc, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            Path(args.json).write_text(text + "\n")
+    write_json(doc, args.json)
     if args.report:
         _report(res, args.report)
     return 0

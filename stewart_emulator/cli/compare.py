@@ -10,10 +10,10 @@ Topics and DOF default as in ``analyse``: input ``/stewart/setpoint``; output
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from stewart_emulator.cli.paths import write_json
 from stewart_emulator.core.dofs import DOFS
 
 COMMAND = "compare"
@@ -92,14 +92,6 @@ def _excited(setpoint, dof: str, period_s: float | None) -> bool:
     return True
 
 
-def write_json(doc: dict, dest: str | None) -> None:
-    if not dest:
-        return
-    text = json.dumps(doc, indent=2)
-    if dest == "-":
-        print(text)
-    else:
-        Path(dest).write_text(text + "\n")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,7 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from stewart_emulator.cli.compare import add_measurement_options, load_measurement, write_json
+from stewart_emulator.cli.compare import add_measurement_options, load_measurement
+from stewart_emulator.cli.paths import write_json
 
 COMMAND = "diagnose"
 HELP = "which physical effect is missing from a model: fitted candidates, verdict, new model"

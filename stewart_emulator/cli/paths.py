@@ -1,7 +1,8 @@
-"""Output locations that never overwrite: a taken name gets a numbered sibling."""
+"""Output locations: fresh names that never overwrite, and the ``--json OUT`` writer."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 
@@ -16,3 +17,14 @@ def fresh_path(path: str | Path) -> Path:
         if not q.exists():
             return q
         i += 1
+
+
+def write_json(doc: dict, dest: str | None) -> None:
+    """Write ``doc`` as indented JSON to ``dest`` ('-': stdout; None or '': nowhere)."""
+    if not dest:
+        return
+    text = json.dumps(doc, indent=2)
+    if dest == "-":
+        print(text)
+    else:
+        Path(dest).write_text(text + "\n")

@@ -17,13 +17,14 @@ real time that ``--pipeline`` takes with the real rclpy nodes (``stewart-emulato
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from stewart_emulator.cli.paths import write_json
 
 COMMAND = "table5"
 HELP = ("virtual re-run of the paper's Table 5: delays with fb held, for fb 1/5/10 Hz and the "
@@ -219,9 +220,7 @@ def run(args: argparse.Namespace) -> int:
                     results[(device, config, dof, tau)] = res
     doc = table_json(cells, args.pipeline)
     print_table(doc)
-    if args.json:
-        text = json.dumps(doc, indent=2)
-        print(text) if args.json == "-" else Path(args.json).write_text(text + "\n")
+    write_json(doc, args.json)
     path = write_table_report(out, doc, results)
     print(f"report {path}", file=sys.stderr)
     return 0
