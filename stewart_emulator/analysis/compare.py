@@ -38,7 +38,7 @@ from typing import Sequence
 
 import numpy as np
 
-from stewart_emulator.analysis.describing import (Excitation, dof_signal, domain_order,
+from stewart_emulator.analysis.describing import (Excitation, covered_periods, dof_signal, domain_order,
                                                   estimate_describing_function,
                                                   find_excitation, line_coefficients)
 from stewart_emulator.analysis.types import DescribingFunction
@@ -206,15 +206,7 @@ def _main_df(run: Run, dof: str) -> DescribingFunction:
 
 def _window(run: Run, dof: str) -> tuple[float, int]:
     """Whole periods of the excitation covered by the output's stamps."""
-    exc, t_o = run.exc, run.out[dof][0]
-    t0, n = exc.t0_s, exc.n_periods
-    while n > 0 and t0 < t_o[0]:
-        t0, n = t0 + exc.period_s, n - 1
-    while n > 0 and t0 + n * exc.period_s > t_o[-1]:
-        n -= 1
-    if n < 1:
-        raise AnalysisError("the output does not cover one whole period of the input")
-    return t0, n
+    return covered_periods(run.out[dof][0], run.exc)
 
 
 def _input_lines(run: Run, dof: str, freq_hz: np.ndarray) -> np.ndarray:

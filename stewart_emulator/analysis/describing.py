@@ -529,8 +529,9 @@ def line_coefficients(t_s: np.ndarray, x: np.ndarray, freq_hz: np.ndarray, t0_s:
     return out
 
 
-def _covered(t_out: np.ndarray, exc: Excitation) -> tuple[float, int]:
-    """Shrink the input's whole periods to those the output's stamps cover."""
+def covered_periods(t_out: np.ndarray, exc: Excitation) -> tuple[float, int]:
+    """Shrink the input's whole periods to those the output's stamps cover: ``(t0_s, n)``;
+    AnalysisError when not one whole period is covered."""
     t0, n = exc.t0_s, exc.n_periods
     while n > 0 and t0 < t_out[0]:
         t0, n = t0 + exc.period_s, n - 1
@@ -633,7 +634,7 @@ def estimate_describing_function(
                                         min_line_db=min_line_db, skip_periods=skip_periods,
                                         max_freq_hz=nyq)
     exc = _keep_below(exc, nyq)
-    t0, n_per = _covered(t_out, exc)
+    t0, n_per = covered_periods(t_out, exc)
     f = exc.freq_hz
     cu = line_coefficients(t_in, u, f, t0, exc.period_s, n_per)
     cy = line_coefficients(t_out, y, f, t0, exc.period_s, n_per)

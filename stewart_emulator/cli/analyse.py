@@ -24,6 +24,22 @@ DEFAULT_INPUT = "/stewart/setpoint"
 DEFAULT_OUTPUTS = ("/stewart/imu/data", "/stewart/platform/pose")
 
 
+def resolve_topics(bag, input_topic: str | None, output_topic: str | None) -> tuple[str, str]:
+    """The input and output topics to use (defaults: the setpoint; the IMU when recorded,
+    else the platform pose); BagFormatError naming the bag's topics when one is missing."""
+    from stewart_emulator.errors import BagFormatError
+    from stewart_emulator.io.bag import list_topics
+
+    topics = list_topics(bag)
+    in_topic = input_topic or DEFAULT_INPUT
+    out_topic = output_topic or next((t for t in DEFAULT_OUTPUTS if t in topics), None)
+    for name, t in (("input", in_topic), ("output", out_topic)):
+        if t is None or t not in topics:
+            raise BagFormatError(f"{bag}: no {name} topic {t or ' '.join(DEFAULT_OUTPUTS)} "
+                                 f"(topics: {', '.join(sorted(topics)) or 'none'})")
+    return in_topic, out_topic
+
+
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("bag", help="rosbag2 directory or .mcap file")
     p.add_argument("--input-topic", default=None, help=f"default {DEFAULT_INPUT}")
@@ -46,16 +62,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 def load_signals(bag: str, input_topic: str | None, output_topic: str | None,
                  dof: str | None):
     """Read the bag and return ``(inp, out, dof, in_domain, out_domain, meta)``."""
-    from stewart_emulator.errors import BagFormatError
-    from stewart_emulator.io.bag import list_topics, read_topic
+    from stewart_emulator.io.bag import read_topic
 
-    topics = list_topics(bag)
-    in_topic = input_topic or DEFAULT_INPUT
-    out_topic = output_topic or next((t for t in DEFAULT_OUTPUTS if t in topics), None)
-    for name, t in (("input", in_topic), ("output", out_topic)):
-        if t is None or t not in topics:
-            raise BagFormatError(f"{bag}: no {name} topic {t or ' '.join(DEFAULT_OUTPUTS)} "
-                                 f"(topics: {', '.join(sorted(topics)) or 'none'})")
+    in_topic, out_topic = resolve_topics(bag, input_topic, output_topic)
     inp = read_topic(bag, in_topic)
     out = read_topic(bag, out_topic)
     return signals_from_series(inp, out, dof, {"bag": str(bag)})

@@ -13,14 +13,13 @@ import argparse
 import sys
 from pathlib import Path
 
+from stewart_emulator.cli.analyse import DEFAULT_INPUT, resolve_topics
 from stewart_emulator.cli.paths import write_json
 from stewart_emulator.core.dofs import DOFS
 
 COMMAND = "compare"
 HELP = "each model against a recorded test: the error per model and where it fails"
 
-DEFAULT_INPUT = "/stewart/setpoint"
-DEFAULT_OUTPUTS = ("/stewart/imu/data", "/stewart/platform/pose")
 
 
 def add_measurement_options(p: argparse.ArgumentParser, many_bags: bool = False) -> None:
@@ -51,20 +50,14 @@ def load_measurement(bags, input_topic, output_topic, dof, period_s=None):
     Measurement`; raises BagFormatError / AnalysisError / ConfigError on bad input."""
     from stewart_emulator.analysis.compare import make_run, measure
     from stewart_emulator.analysis.describing import most_excited_dof
-    from stewart_emulator.errors import BagFormatError, ConfigError
-    from stewart_emulator.io.bag import list_topics, read_topic
+    from stewart_emulator.errors import ConfigError
+    from stewart_emulator.io.bag import read_topic
 
     if period_s is not None and not period_s > 0:
         raise ConfigError(f"--period-s must be positive, got {period_s}")
     runs = []
     for i, bag in enumerate(bags):
-        topics = list_topics(bag)
-        in_topic = input_topic or DEFAULT_INPUT
-        out_topic = output_topic or next((t for t in DEFAULT_OUTPUTS if t in topics), None)
-        for name, t in (("input", in_topic), ("output", out_topic)):
-            if t is None or t not in topics:
-                raise BagFormatError(f"{bag}: no {name} topic {t or ' '.join(DEFAULT_OUTPUTS)}"
-                                     f" (topics: {', '.join(sorted(topics)) or 'none'})")
+        in_topic, out_topic = resolve_topics(bag, input_topic, output_topic)
         sp, out = read_topic(bag, in_topic), read_topic(bag, out_topic)
         driven = most_excited_dof(sp)
         if dof is not None and dof != driven and not _excited(sp, dof, period_s):
