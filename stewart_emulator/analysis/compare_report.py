@@ -32,7 +32,7 @@ def plot_residuals(res: CompareResult, fig=None):
         _residual_column(axes[0, j], axes[1, j], m)
     axes[0, 0].set_ylabel("|measured / model|")
     axes[1, 0].set_ylabel("phase measured - model (deg)")
-    fig.suptitle(f"{res.dof}: measured over model, 95 % bands")
+    fig.suptitle(f"{res.dof}: measured over model, 95 % bands (red: line outside its band)")
     fig.tight_layout()
     return fig
 
