@@ -20,6 +20,53 @@ COMMANDS = ("demo", "run", "analyse", "characterize", "compare", "diagnose", "ta
             "figures", "bench")
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Help formatter that never crashes on a stray ``%`` in a help text.
+
+    argparse expands ``%(default)s``-style fields in every help string with the ``%`` operator, so
+    an unescaped ``95%`` raises ``TypeError`` when the help is printed.  Texts are escaped where
+    they are registered (:func:`escape_help`); this is the safety net for any that are not: the
+    text is then shown as written.
+    """
+
+    def _expand_help(self, action: argparse.Action) -> str:
+        try:
+            return super()._expand_help(action)
+        except (TypeError, ValueError, KeyError):
+            return self._get_help_string(action) or ""
+
+
+def escape_help(text: str) -> str:
+    """``text`` with every ``%`` that does not start a ``%(name)`` field doubled, for argparse.
+
+    Parameters
+    ----------
+    text : str
+        A help text as written by a person ("describing functions with 95% intervals").
+
+    Returns
+    -------
+    str
+        The same text, safe for argparse's ``%`` expansion; ``%(prog)s`` and ``%%`` are kept.
+    """
+    out = []
+    i = 0
+    while i < len(text):
+        if text[i] == "%":
+            nxt = text[i + 1:i + 2]
+            if nxt == "(":
+                out.append("%")
+            elif nxt == "%":
+                out.append("%%")
+                i += 1
+            else:
+                out.append("%%")
+        else:
+            out.append(text[i])
+        i += 1
+    return "".join(out)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
 
@@ -30,15 +77,20 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="stewart-emulator", description="Emulate the MPI Stewart platform on "
-                     "a larger motion system; analyse and diagnose platform models.")
+                     "a larger motion system; analyse and diagnose platform models.",
+                     epilog="Run 'stewart-emulator COMMAND --help' for a command's options; "
+                     "'stewart-emulator run' records the shipped default scenario.",
+                     formatter_class=_HelpFormatter)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
+                                title="commands")
     for name in COMMANDS:
         modname = f"stewart_emulator.cli.{name}"
         if importlib.util.find_spec(modname) is None:
             continue
         mod = importlib.import_module(modname)
-        p = sub.add_parser(mod.COMMAND, help=mod.HELP, description=mod.HELP)
+        p = sub.add_parser(mod.COMMAND, help=escape_help(mod.HELP),
+                           description=escape_help(mod.HELP), formatter_class=_HelpFormatter)
         mod.configure(p)
         p.set_defaults(_run=mod.run)
     return parser
@@ -47,9 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "_run", None) is None:
+    if getattr(args, "_run", None) is None:  # no command: the overview, on stdout, not an error
         parser.print_help()
-        return 2
+        return 0
     try:
         return int(args._run(args) or 0)
     except StewartError as exc:
