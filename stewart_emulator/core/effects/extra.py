@@ -16,6 +16,7 @@ from stewart_emulator.core.effects.full_dynamics import FullDynamics
 from stewart_emulator.core.effects.hysteresis import Hysteresis
 from stewart_emulator.core.effects.lever_arm import LeverArm
 from stewart_emulator.core.effects.misalignment import Misalignment
+from stewart_emulator.core.effects.notch import Notch
 from stewart_emulator.core.effects.sample_hold import SampleHold
 from stewart_emulator.core.effects.washout import Washout
 
@@ -29,6 +30,7 @@ EXTRA["full_dynamics"] = FullDynamics
 EXTRA["hysteresis"] = Hysteresis
 EXTRA["lever_arm"] = LeverArm
 EXTRA["misalignment"] = Misalignment
+EXTRA["notch"] = Notch
 EXTRA["sample_hold"] = SampleHold
 EXTRA["washout"] = Washout
 
