@@ -16,8 +16,8 @@ from stewart_emulator import __version__
 from stewart_emulator.errors import StewartError
 
 #: Subcommand modules in help order (a module not present in this build is skipped).
-COMMANDS = ("demo", "run", "analyse", "characterize", "compare", "diagnose", "table5",
-            "figures", "bench")
+COMMANDS = ("demo", "run", "analyse", "characterize", "compare", "diagnose", "compensate",
+            "table5", "figures", "bench")
 
 
 class _HelpFormatter(argparse.HelpFormatter):

@@ -1,8 +1,10 @@
-"""``stewart-emulator run [SCENARIO.yaml] --out DIR``: the whole pipeline, recorded."""
+"""``stewart-emulator run [SCENARIO.yaml] [--model MODEL.yaml] --out DIR``: the whole pipeline,
+recorded; ``--model`` overrides the scenario's model (e.g. one ``compensate`` wrote)."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -18,18 +20,24 @@ HELP = ("run the pipeline (command, emulator, IMU and recorder nodes on one exec
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="scenario YAML (default: the shipped "
                    "config/scenarios/default.yaml)")
+    p.add_argument("--model", metavar="MODEL.yaml", default=None, help="emulate this model "
+                   "instead of the scenario's")
     p.add_argument("--out", default="out", help="output directory; the bag is written to "
                    "OUT/bag (a numbered sibling if taken) (default: out)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID to use")
 
 
-def run_pipeline(scenario_path: str | None, out: str | Path, domain_id: int | None = None
-                 ) -> Path:
-    """Run a scenario and return the bag directory written."""
+def run_pipeline(scenario_path: str | None, out: str | Path, domain_id: int | None = None,
+                 model_path: str | Path | None = None) -> Path:
+    """Run a scenario (its model replaced by the one at ``model_path`` when given) and return
+    the bag directory written."""
+    from stewart_emulator.core.model import Model
     from stewart_emulator.ros.runner import run_scenario
 
     sc_path = Path(scenario_path) if scenario_path else config_path("scenarios", "default.yaml")
     sc = load_scenario(sc_path)
+    if model_path is not None:
+        sc = dataclasses.replace(sc, model=Model.load(model_path))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     bag = fresh_path(out / "bag")
@@ -48,6 +56,6 @@ def run_pipeline(scenario_path: str | None, out: str | Path, domain_id: int | No
 
 
 def run(args: argparse.Namespace) -> int:
-    bag = run_pipeline(args.scenario, args.out, args.domain_id)
+    bag = run_pipeline(args.scenario, args.out, args.domain_id, args.model)
     print(bag)
     return 0

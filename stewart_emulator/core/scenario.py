@@ -5,7 +5,7 @@ name: default
 model: models/mpi_reduced_fb5.yaml     # path (relative to this file or config/), or a mapping
 rate_hz: 500                           # emulator tick rate
 command_rate_hz: 500
-host: srs                              # preset name or a model mapping (linear)
+host: srs                              # preset name, a model mapping or a list of blocks
 imu: {profile: mpi_imu, rate_hz: 500, seed: 1}
 signals:                               # played one after the other
   - {type: multisine, dof: heave}
@@ -72,6 +72,16 @@ def _model(spec: Any, base: Path | None) -> Model:
     raise ConfigError("scenario 'model' must be a path or a mapping")
 
 
+def _host(spec: Any, source: str) -> Model:
+    """A host preset name, a model mapping, or a bare list of blocks (the model format)."""
+    if isinstance(spec, list):
+        spec = {"name": "host", "blocks": spec}
+    if not isinstance(spec, (str, Mapping)):
+        raise ConfigError(f"{source}: 'host' must be a preset name, a model mapping or a list "
+                          "of blocks")
+    return host_model(dict(spec) if isinstance(spec, Mapping) else spec)
+
+
 def _positive(data: Mapping, key: str, default: float) -> float:
     v = data.get(key, default)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
@@ -105,7 +115,7 @@ def scenario_from_dict(data: Mapping, base: Path | None = None, source: str = "s
         name=str(data.get("name", Path(source).stem)),
         model=_model(data["model"], base),
         signal=signal,
-        host=host_model(data.get("host", "srs")),
+        host=_host(data.get("host", "srs"), source),
         imu=profile(str(imu.get("profile", "mpi_imu"))),
         rate_hz=_positive(data, "rate_hz", 500.0),
         command_rate_hz=_positive(data, "command_rate_hz", 500.0),

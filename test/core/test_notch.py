@@ -71,7 +71,8 @@ def test_state_step_matches_batch_and_rates():
     assert np.max(np.abs(steps[5:, 2] - pos[5:, 2])) < 1e-6
     k = slice(100, -100)
     np.testing.assert_allclose(vel[k, 2], np.gradient(pos[:, 2], dt)[k], atol=2e-4)
-    np.testing.assert_allclose(acc[k, 2], np.gradient(vel[:, 2], dt)[k], atol=1e-2 * np.abs(acc[k, 2]).max())
+    np.testing.assert_allclose(acc[k, 2], np.gradient(vel[:, 2], dt)[k],
+                               atol=1e-2 * np.abs(acc[k, 2]).max())
 
 
 def test_bad_parameters():
