@@ -1,20 +1,27 @@
-"""rosbag2 bags with MCAP storage: writing, and reading into numpy time series.
+"""rosbag2 bags: writing MCAP, and reading every storage into numpy time series.
 
 Write: :class:`BagWriter` makes a rosbag2 directory (``metadata.yaml`` + ``<name>_0.mcap``)
-that ``rosbags`` and Jazzy's ``ros2 bag`` read.  It flushes a chunk at least every
-``flush_interval_s`` of wall time, so a recorder killed with SIGKILL leaves every message up to
-about its last second readable.
+that ``rosbags`` and Jazzy's ``ros2 bag`` read.  A message waits in memory at most
+``flush_interval_s`` (default 0.05 s) of wall time before its chunk goes to the OS -- a
+background thread flushes when no further message arrives -- so a recorder killed with SIGKILL
+loses at most about that much; ``stewart-emulator bag recover`` then makes the file complete.
 
 Read: :func:`read_topic` and :func:`read_topics` hand out :class:`TimeSeries` (stamps from
-``header.stamp``, sorted), never messages.  Bag directories and bare ``.mcap`` files are
-accepted; a file without a summary (a killed recorder) is scanned record by record and read
-up to its last complete chunk.  Fixed-layout topics decode vectorised
-(:mod:`stewart_emulator.io.cdr`).
+``header.stamp``, sorted), never messages, whatever the storage (:mod:`.source`):
+
+* plain or chunk-compressed (zstd, lz4) MCAP -- rosbag2 directories, split bags, bare
+  ``.mcap`` files, truncated files of a killed recorder -- through the vectorised record
+  scanner (:mod:`.mcap_scan`) and CDR decoder (:mod:`.cdr`): the fast path;
+* everything else rosbags opens -- sqlite3 ``.db3``, rosbag2 message- and file-mode
+  compression, bags from other distributions without embedded definitions, ROS 1 ``.bag`` --
+  through :mod:`.rosbags_reader`, then the same decoder.
+
+A bag that cannot be read raises :class:`~stewart_emulator.errors.BagFormatError`.
 """
 
 from __future__ import annotations
 
-import struct
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,11 +33,17 @@ import yaml
 from stewart_emulator.core.series import TimeSeries, stamp_ns_to_s
 from stewart_emulator.errors import BagFormatError
 from stewart_emulator.io import cdr
+from stewart_emulator.io.raw import RawTopic
+from stewart_emulator.io.source import BagSource, one_line, open_source
 
 SCHEMA_DIR_CANDIDATES = (
     Path(__file__).resolve().parents[2] / "msg_schemas",
     Path(__file__).resolve().parents[1] / "msg_schemas",
 )
+#: Default wall-clock bound on how long a written message stays in memory (s).
+DEFAULT_FLUSH_INTERVAL_S = 0.05
+#: MCAP chunk compressions the writer offers.
+CHUNK_COMPRESSIONS = ("zstd", "lz4", "none")
 
 _TYPESTORE = None
 
@@ -55,7 +68,8 @@ def schema_text(msgtype: str) -> str:
     return _typestore().generate_msgdef(msgtype, ros_version=2)[0]
 
 
-def _qos_yaml(reliable: bool = True, depth: int = 1000) -> str:
+def qos_yaml(reliable: bool = True, depth: int = 1000) -> str:
+    """The ``offered_qos_profiles`` text rosbag2 (Jazzy) stores per topic."""
     return yaml.safe_dump([{
         "history": "keep_last", "depth": depth,
         "reliability": "reliable" if reliable else "best_effort",
@@ -68,11 +82,68 @@ def _qos_yaml(reliable: bool = True, depth: int = 1000) -> str:
     }], sort_keys=False)
 
 
+_qos_yaml = qos_yaml
+
+
+@dataclass(frozen=True)
+class TopicRecord:
+    """A topic of a rosbag2 ``metadata.yaml``: name, type, QoS text, message count."""
+
+    name: str
+    msgtype: str
+    count: int
+    qos: str = ""
+    type_hash: str = ""
+
+
+def write_metadata(bag_dir: Path, files: list[tuple[str, int, int, int]],
+                   topics: list[TopicRecord], storage: str = "mcap",
+                   ros_distro: str = "jazzy") -> None:
+    """Write a rosbag2 (version 9) ``metadata.yaml``.
+
+    Parameters
+    ----------
+    bag_dir : the bag directory.
+    files : ``(name, start_ns, end_ns, message_count)`` per storage file, in order.
+    topics : every topic with its true message count.
+    """
+    starts = [f[1] for f in files if f[3]]
+    ends = [f[2] for f in files if f[3]]
+    t0, t1 = (min(starts), max(ends)) if starts else (0, 0)
+    info = {"rosbag2_bagfile_information": {
+        "version": 9,
+        "storage_identifier": storage,
+        "duration": {"nanoseconds": int(t1 - t0)},
+        "starting_time": {"nanoseconds_since_epoch": int(t0)},
+        "message_count": int(sum(t.count for t in topics)),
+        "topics_with_message_count": [{
+            "topic_metadata": {
+                "name": t.name, "type": t.msgtype, "serialization_format": "cdr",
+                "offered_qos_profiles": t.qos or qos_yaml(),
+                "type_description_hash": t.type_hash,
+            },
+            "message_count": int(t.count)} for t in topics],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f[0] for f in files],
+        "files": [{"path": name,
+                   "starting_time": {"nanoseconds_since_epoch": int(a if n else 0)},
+                   "duration": {"nanoseconds": int(b - a if n else 0)},
+                   "message_count": int(n)} for name, a, b, n in files],
+        "custom_data": {},
+        "ros_distro": ros_distro,
+    }}
+    tmp = bag_dir / "metadata.yaml.tmp"
+    tmp.write_text(yaml.safe_dump(info, sort_keys=False))
+    tmp.replace(bag_dir / "metadata.yaml")
+
+
 @dataclass
 class _Topic:
     name: str
     msgtype: str
     channel_id: int
+    reliable: bool = True
     count: int = 0
 
 
@@ -82,29 +153,55 @@ class BagWriter:
     Parameters
     ----------
     path : directory to create (must not exist, or be empty).
-    flush_interval_s : wall-clock seconds between forced chunk flushes (crash safety).
+    flush_interval_s : wall-clock seconds a written message may wait in memory before its
+        chunk is written out (crash safety: a SIGKILL loses about this much; default 0.05 s).
+        A background thread flushes when no further message comes.  None: chunks are closed
+        by size only (and the file is readable only after :meth:`close`, or by ``recover``).
+    chunk_size : bytes (uncompressed) after which a chunk is closed regardless.
+    compression : MCAP chunk compression, ``zstd`` (default), ``lz4`` or ``none``.
+
+    Raises
+    ------
+    BagFormatError
+        ``path`` exists and is not an empty directory, or an option is invalid.
     """
 
-    def __init__(self, path: str | Path, flush_interval_s: float = 0.5,
-                 chunk_size: int = 512 * 1024) -> None:
+    def __init__(self, path: str | Path,
+                 flush_interval_s: float | None = DEFAULT_FLUSH_INTERVAL_S,
+                 chunk_size: int = 512 * 1024, compression: str = "zstd") -> None:
         from mcap.writer import CompressionType, Writer
 
+        if compression not in CHUNK_COMPRESSIONS:
+            raise BagFormatError(f"chunk compression {compression!r} is not one of "
+                                 f"{', '.join(CHUNK_COMPRESSIONS)}")
+        if flush_interval_s is not None and not flush_interval_s > 0:
+            raise BagFormatError(f"flush_interval_s must be positive or None, got "
+                                 f"{flush_interval_s}")
         self.path = Path(path)
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
             raise BagFormatError(f"bag output {self.path} already exists and is not empty")
         self.path.mkdir(parents=True, exist_ok=True)
         self.mcap_path = self.path / f"{self.path.name}_0.mcap"
         self._fh = open(self.mcap_path, "wb")
-        self._writer = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = Writer(self._fh, chunk_size=chunk_size,
+                              compression=getattr(CompressionType, compression.upper()))
         self._writer.start(profile="ros2", library="stewart_emulator")
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
         self._t_min = None
         self._t_max = None
         self._flush_interval_s = flush_interval_s
-        self._last_flush = time.monotonic()
+        self._pending_since: float | None = None
+        self._lock = threading.Lock()
         self._closed = False
+        self.flushes = 0
         self._write_metadata()
+        self._stop = threading.Event()
+        self._flusher = None
+        if flush_interval_s is not None:
+            self._flusher = threading.Thread(target=self._flush_loop, daemon=True,
+                                             name=f"bag-flush {self.path.name}")
+            self._flusher.start()
 
     def __enter__(self) -> "BagWriter":
         return self
@@ -114,33 +211,39 @@ class BagWriter:
 
     def add_topic(self, topic: str, msgtype: str, reliable: bool = True) -> None:
         """Declare a topic of type ``pkg/msg/Type`` (idempotent for the same type)."""
-        if topic in self._topics:
-            if self._topics[topic].msgtype != msgtype:
-                raise BagFormatError(f"topic {topic} already declared as "
-                                     f"{self._topics[topic].msgtype}")
-            return
-        if msgtype not in self._schemas:
-            self._schemas[msgtype] = self._writer.register_schema(
-                name=msgtype, encoding="ros2msg", data=schema_text(msgtype).encode())
-        cid = self._writer.register_channel(
-            topic=topic, message_encoding="cdr", schema_id=self._schemas[msgtype],
-            metadata={"offered_qos_profiles": _qos_yaml(reliable)})
-        self._topics[topic] = _Topic(topic, msgtype, cid)
+        with self._lock:
+            if topic in self._topics:
+                if self._topics[topic].msgtype != msgtype:
+                    raise BagFormatError(f"topic {topic} already declared as "
+                                         f"{self._topics[topic].msgtype}")
+                return
+            if msgtype not in self._schemas:
+                self._schemas[msgtype] = self._writer.register_schema(
+                    name=msgtype, encoding="ros2msg", data=schema_text(msgtype).encode())
+            cid = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=self._schemas[msgtype],
+                metadata={"offered_qos_profiles": qos_yaml(reliable)})
+            self._topics[topic] = _Topic(topic, msgtype, cid, reliable)
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """Append one serialised (CDR) message received at ``log_time_ns``."""
         t = self._topics.get(topic)
         if t is None:
             raise BagFormatError(f"topic {topic} was not declared with add_topic")
-        self._writer.add_message(channel_id=t.channel_id, log_time=int(log_time_ns),
-                                 data=data, publish_time=int(log_time_ns), sequence=t.count)
-        t.count += 1
-        self._t_min = log_time_ns if self._t_min is None else min(self._t_min, log_time_ns)
-        self._t_max = log_time_ns if self._t_max is None else max(self._t_max, log_time_ns)
-        now = time.monotonic()
-        if now - self._last_flush >= self._flush_interval_s:
-            self.flush()
-            self._last_flush = now
+        log_time_ns = int(log_time_ns)
+        with self._lock:
+            self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns,
+                                     data=data, publish_time=log_time_ns, sequence=t.count)
+            t.count += 1
+            self._t_min = log_time_ns if self._t_min is None else min(self._t_min, log_time_ns)
+            self._t_max = log_time_ns if self._t_max is None else max(self._t_max, log_time_ns)
+            if self._flush_interval_s is None:
+                return
+            now = time.monotonic()
+            if self._pending_since is None:
+                self._pending_since = now
+            elif now - self._pending_since >= self._flush_interval_s:
+                self._flush_locked()
 
     def write_series(self, topic: str, msgtype: str, stamp_ns: np.ndarray, values: np.ndarray,
                      frame_id: str, log_time_ns: np.ndarray | None = None) -> None:
@@ -153,210 +256,183 @@ class BagWriter:
 
     def flush(self) -> None:
         """Close the chunk in progress and push it to the OS."""
+        with self._lock:
+            self._flush_locked()
+
+    def _flush_locked(self) -> None:
+        if self._closed:
+            return
         self._writer.flush()
         self._fh.flush()
+        self._pending_since = None
+        self.flushes += 1
+
+    def _flush_loop(self) -> None:
+        """Background: flush a chunk whose oldest message has waited ``flush_interval_s``."""
+        interval = self._flush_interval_s
+        while not self._stop.wait(interval / 4):
+            with self._lock:
+                since = self._pending_since
+                if since is not None and time.monotonic() - since >= interval:
+                    self._flush_locked()
 
     @property
     def counts(self) -> dict[str, int]:
         return {k: v.count for k, v in self._topics.items()}
 
     def _write_metadata(self) -> None:
+        n = sum(t.count for t in self._topics.values())
         t0 = self._t_min or 0
-        info = {"rosbag2_bagfile_information": {
-            "version": 9,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": int((self._t_max or t0) - t0)},
-            "starting_time": {"nanoseconds_since_epoch": int(t0)},
-            "message_count": sum(t.count for t in self._topics.values()),
-            "topics_with_message_count": [{
-                "topic_metadata": {
-                    "name": t.name, "type": t.msgtype, "serialization_format": "cdr",
-                    "offered_qos_profiles": _qos_yaml(), "type_description_hash": "",
-                },
-                "message_count": t.count} for t in self._topics.values()],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [self.mcap_path.name],
-            "files": [{"path": self.mcap_path.name,
-                       "starting_time": {"nanoseconds_since_epoch": int(t0)},
-                       "duration": {"nanoseconds": int((self._t_max or t0) - t0)},
-                       "message_count": sum(t.count for t in self._topics.values())}],
-            "custom_data": {},
-            "ros_distro": "jazzy",
-        }}
-        (self.path / "metadata.yaml").write_text(yaml.safe_dump(info, sort_keys=False))
+        write_metadata(self.path, [(self.mcap_path.name, t0, self._t_max or t0, n)],
+                       [TopicRecord(t.name, t.msgtype, t.count, qos_yaml(t.reliable))
+                        for t in self._topics.values()])
 
     def close(self) -> None:
         """Finish the MCAP summary and write ``metadata.yaml``."""
         if self._closed:
             return
-        self._closed = True
-        self._writer.finish()
-        self._fh.close()
+        self._stop.set()
+        if self._flusher is not None:
+            self._flusher.join()
+        with self._lock:
+            self._closed = True
+            self._writer.finish()
+            self._fh.close()
         self._write_metadata()
 
 
 # --- reading ------------------------------------------------------------------------------
 
 
-def _mcap_file(path: Path) -> Path:
-    if not path.exists():
-        raise BagFormatError(f"no bag at {path}")
-    if path.is_file():
-        if path.suffix != ".mcap":
-            raise BagFormatError(f"{path} is neither a bag directory nor an .mcap file")
-        return path
-    files = sorted(path.glob("*.mcap"))
-    if not files:
-        raise BagFormatError(f"bag directory {path} holds no .mcap file")
-    return files[0]
+def _read_mcap_files(src: BagSource, wanted: set | None) -> dict[str, RawTopic]:
+    """The fast path: every MCAP file of the bag in order, merged per topic."""
+    from stewart_emulator.io.mcap_scan import scan_mcap
 
-
-@dataclass
-class _Raw:
-    msgtype: str
-    log_ns: list
-    data: list
-
-
-_MAGIC = b"\x89MCAP0\r\n"
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
-
-
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "":
-        return data
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    raise BagFormatError(f"unsupported MCAP chunk compression {compression!r}")
-
-
-def _scan_records(buf: memoryview, pos: int, end: int, channels: dict, schemas: dict,
-                  out: dict[int, _Raw], nested: bool) -> int:
-    """Walk MCAP records in ``buf[pos:end]``; returns where a truncated record starts."""
-    unpack_from = struct.unpack_from
-    while pos + 9 <= end:
-        op, length = unpack_from("<BQ", buf, pos)
-        body = pos + 9
-        if body + length > end:
-            return pos
-        if op == _OP_MESSAGE:
-            cid, _, log_ns = unpack_from("<HIQ", buf, body)
-            raw = out.get(cid)
-            if raw is not None:
-                raw.log_ns.append(log_ns)
-                raw.data.append(bytes(buf[body + 22: body + length]))
-        elif op == _OP_CHUNK and not nested:
-            _, _, _, _ = unpack_from("<QQQI", buf, body)
-            p = body + 28
-            (clen,) = unpack_from("<I", buf, p)
-            comp = bytes(buf[p + 4: p + 4 + clen]).decode()
-            p += 4 + clen
-            (rlen,) = unpack_from("<Q", buf, p)
-            (usize,) = unpack_from("<Q", buf, body + 16)
-            data = _decompress(comp, bytes(buf[p + 8: p + 8 + rlen]), usize)
-            _scan_records(memoryview(data), 0, len(data), channels, schemas, out, True)
-        elif op == _OP_SCHEMA:
-            sid, nlen = unpack_from("<HI", buf, body)
-            schemas[sid] = bytes(buf[body + 6: body + 6 + nlen]).decode()
-        elif op == _OP_CHANNEL:
-            cid, sid, tlen = unpack_from("<HHI", buf, body)
-            topic = bytes(buf[body + 8: body + 8 + tlen]).decode()
-            channels[cid] = (topic, schemas.get(sid, ""))
-            if cid not in out:
-                out[cid] = _Raw(schemas.get(sid, ""), [], [])
-        pos = body + length
-    return pos
-
-
-def _read_raw(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, _Raw]:
-    """Raw messages per topic, from the records in file order.  Truncated files are read up
-    to their last complete record; a file that is not MCAP raises BagFormatError."""
-    f = _mcap_file(Path(path))
-    try:
-        blob = f.read_bytes()
-    except OSError as exc:
-        raise BagFormatError(f"cannot read {f}: {exc.strerror}") from None
-    if not blob.startswith(_MAGIC):
-        raise BagFormatError(f"{f} is not an MCAP file (bad magic)")
-    channels: dict[int, tuple[str, str]] = {}
-    schemas: dict[int, str] = {}
-    raws: dict[int, _Raw] = {}
-    try:
-        _scan_records(memoryview(blob), len(_MAGIC), len(blob), channels, schemas, raws, False)
-    except (struct.error, UnicodeDecodeError, ValueError) as exc:
-        raise BagFormatError(f"{f} is corrupt: {exc}") from None
-    except Exception as exc:  # zstd/lz4 errors on a damaged chunk
-        if type(exc).__module__.split(".")[0] in ("zstandard", "lz4"):
-            raise BagFormatError(f"{f} has a damaged chunk: {exc}") from None
-        raise
-    wanted = None if topics is None else set(topics)
-    result: dict[str, _Raw] = {}
-    for cid, (topic, _) in channels.items():
-        if wanted is None or topic in wanted:
-            r = raws[cid]
-            if topic in result:
-                result[topic].log_ns.extend(r.log_ns)
-                result[topic].data.extend(r.data)
+    out: dict[str, RawTopic] = {}
+    for f in src.files:
+        scan = scan_mcap(f, wanted)
+        for cid, m in scan.msgs.items():
+            topic = scan.channels[cid].topic
+            part = RawTopic(scan.msgtype(cid), m.log_ns, m.data)
+            if topic in out:
+                out[topic].extend(part)
             else:
-                result[topic] = r
-    return result
+                out[topic] = part
+    return out
+
+
+def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, RawTopic]:
+    """Raw payloads per topic from any bag (``topics``: which to keep, None: all).
+
+    Raises
+    ------
+    BagFormatError
+        The bag cannot be read (see :func:`~stewart_emulator.io.source.open_source`).
+    """
+    src = open_source(path)
+    wanted = None if topics is None else set(topics)
+    if src.fast_path:
+        return _read_mcap_files(src, wanted)
+    from stewart_emulator.io import rosbags_reader
+
+    return rosbags_reader.read_raw(src, wanted)
+
+
+_read_raw = read_raw
 
 
 def list_topics(path: str | Path) -> dict[str, str]:
-    """``{topic: pkg/msg/Type}`` of a bag (directory or bare .mcap)."""
-    raws = _read_raw(path)
-    return {t: r.msgtype for t, r in raws.items()}
+    """``{topic: pkg/msg/Type}`` of a bag (any storage; directory or bare file)."""
+    src = open_source(path)
+    if not src.fast_path:
+        from stewart_emulator.io import rosbags_reader
+
+        return rosbags_reader.topic_types(src)
+    return _channel_types(src)
+
+
+def _channel_types(src: BagSource) -> dict[str, str]:
+    from stewart_emulator.io.mcap_scan import scan_mcap
+
+    out: dict[str, str] = {}
+    for f in src.files:
+        scan = scan_mcap(f, set())
+        for cid, ch in scan.channels.items():
+            out.setdefault(ch.topic, scan.msgtype(cid))
+    return out
 
 
 def topic_counts(path: str | Path) -> dict[str, int]:
-    """Messages per topic actually readable in the file."""
-    return {t: len(r.data) for t, r in _read_raw(path).items()}
+    """Messages per topic actually readable in the bag."""
+    return {t: len(r.data) for t, r in read_raw(path).items()}
 
 
-def _decode(topic: str, raw: _Raw) -> TimeSeries:
+def _uniform_cdr(raw: RawTopic) -> np.ndarray | None:
+    """The payloads as one ``(n, size)`` array when they are all the same size, little-endian
+    CDR, with the same NUL-terminated frame_id length (the vectorised case); else None."""
+    sizes = {len(d) for d in raw.data}
+    if len(sizes) != 1 or raw.ros1 is not None:
+        return None
+    size = sizes.pop()
+    if size < 16:
+        return None
+    p = np.frombuffer(b"".join(raw.data), dtype=np.uint8).reshape(len(raw.data), size)
+    if np.any(p[:, 0] != 0) or np.any(p[:, 1] != 1):
+        return None
+    strlen = p[:, 12:16].copy().view("<u4").ravel()
+    n0 = int(strlen[0])
+    if n0 < 1 or 16 + n0 > size or np.any(strlen != n0) or np.any(p[:, 16 + n0 - 1] != 0):
+        return None
+    return p
+
+
+def _decode(topic: str, raw: RawTopic) -> TimeSeries:
     fields = cdr.FIELDS.get(raw.msgtype)
     if fields is None:
         raise BagFormatError(f"topic {topic} has type {raw.msgtype}, which is not a time "
                              f"series type ({', '.join(cdr.FIELDS)})")
     if not raw.data:
         raise BagFormatError(f"topic {topic} holds no messages")
-    sizes = {len(d) for d in raw.data}
-    if len(sizes) == 1:
-        payloads = np.frombuffer(b"".join(raw.data), dtype=np.uint8).reshape(len(raw.data), -1)
+    payloads = _uniform_cdr(raw)
+    decoded = None
+    if payloads is not None:
         try:
-            stamps, vals = cdr.decode_fixed(raw.msgtype, payloads)
-        except ValueError as exc:
-            raise BagFormatError(f"topic {topic}: {exc}") from None
-    else:
-        stamps, vals = _decode_slow(raw)
+            decoded = cdr.decode_fixed(raw.msgtype, payloads)
+        except ValueError:
+            decoded = None  # same size but another layout: the per-message path decides
+    stamps, vals = decoded if decoded is not None else _decode_slow(topic, raw)
     order = np.argsort(stamps, kind="stable")
     stamps, vals = stamps[order], vals[order]
     keep = np.concatenate([[True], np.diff(stamps) > 0])
     return TimeSeries(np.asarray(stamp_ns_to_s(stamps[keep])), vals[keep], fields, topic)
 
 
-def _decode_slow(raw: _Raw) -> tuple[np.ndarray, np.ndarray]:
-    """Per-message decode through rosbags for messages of varying size."""
-    ts = _typestore()
+def _decode_slow(topic: str, raw: RawTopic) -> tuple[np.ndarray, np.ndarray]:
+    """Per-message decode through rosbags (varying sizes, big-endian CDR, ROS 1)."""
+    from stewart_emulator.io.rosbags_reader import is_foreign_error
+
+    if raw.ros1 is not None:
+        deserialize = raw.ros1.deserialize_ros1
+    else:
+        deserialize = _typestore().deserialize_cdr
     stamps, rows = [], []
-    for d in raw.data:
-        m = ts.deserialize_cdr(d, raw.msgtype)
-        stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
-        rows.append(cdr.values_from_msg(raw.msgtype, m))
+    for k, d in enumerate(raw.data):
+        try:
+            m = deserialize(d, raw.msgtype)
+            stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
+            rows.append(cdr.values_from_msg(raw.msgtype, m))
+        except Exception as err:  # noqa: BLE001  (filtered just below)
+            if not (is_foreign_error(err) or isinstance(err, AttributeError)):
+                raise
+            raise BagFormatError(f"topic {topic}: message {k} is not a valid {raw.msgtype} "
+                                 f"({type(err).__name__}: {one_line(err)})") from err
     return np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=float)
 
 
 def read_topics(path: str | Path, topics: Iterable[str]) -> dict[str, TimeSeries]:
     """Several topics in one pass; raises BagFormatError naming a missing topic."""
     topics = list(topics)
-    raws = _read_raw(path, topics)
+    raws = read_raw(path, topics)
     missing = [t for t in topics if t not in raws]
     if missing:
         have = ", ".join(sorted(list_topics(path))) or "none"
@@ -371,17 +447,20 @@ def read_topic(path: str | Path, topic: str) -> TimeSeries:
 
 def iter_raw(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
     """All messages as ``(topic, msgtype, log_time_ns, cdr_bytes)`` in log-time order
-    (for the player)."""
-    raws = _read_raw(path)
+    (for the player).  ROS 1 bags raise BagFormatError (their payloads are not CDR)."""
+    raws = read_raw(path)
+    if any(r.ros1 is not None for r in raws.values()):
+        raise BagFormatError(f"{path} is a ROS 1 bag: it can be analysed but not played as "
+                             "ROS 2 messages (convert it with rosbags-convert)")
     items = [(ln, t, r.msgtype, d) for t, r in raws.items() for ln, d in zip(r.log_ns, r.data)]
     items.sort(key=lambda x: x[0])
     for ln, t, mt, d in items:
         yield t, mt, ln, d
 
 
-def count_by_topic(raws: dict[str, _Raw]) -> dict[str, int]:
+def count_by_topic(raws: dict[str, RawTopic]) -> dict[str, int]:
     return {t: len(r.data) for t, r in raws.items()}
 
 
 __all__ = ["BagWriter", "read_topic", "read_topics", "list_topics", "topic_counts", "iter_raw",
-           "schema_text"]
+           "read_raw", "schema_text", "write_metadata", "TopicRecord", "qos_yaml"]
