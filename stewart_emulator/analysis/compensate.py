@@ -60,8 +60,8 @@ from stewart_emulator.errors import AnalysisError, ConfigError
 GAIN_LIMIT_DB = 6.0
 #: Significance level of the F test that admits a mode or a gain into the host chain.
 F_TEST_ALPHA = 0.01
-#: Modes damped more than this are low-passes, not modes: not inverted (see module docs).
-MAX_MODE_DAMPING = 1.0 / math.sqrt(2.0)
+#: Terms damped more than this are low-passes (a Butterworth has 0.71), not modes: not inverted.
+MAX_MODE_DAMPING = 0.5
 #: Smallest peak-to-peak setpoint motion that counts a DOF as driven (m or rad).
 MIN_EXCITATION = 1e-3
 
@@ -231,8 +231,8 @@ def _main_only(meas: Measurement) -> Measurement:
 
 def _fit(meas: Measurement, sens: list[np.ndarray], st: _Structure, starts: list[np.ndarray]):
     """Best least-squares fit of structure ``st`` from several starts."""
-    lo = [-0.1] + ([-2.0] if st.gain else []) + [math.log(0.2), math.log(0.005)] * st.n_modes
-    hi = [1.0] + ([2.0] if st.gain else []) + [math.log(200.0), math.log(5.0)] * st.n_modes
+    lo = [0.0] + ([-2.0] if st.gain else []) + [math.log(0.2), math.log(0.005)] * st.n_modes
+    hi = [1.0] + ([2.0] if st.gain else []) + [math.log(200.0), math.log(1.0)] * st.n_modes
 
     def resid(p):
         pred = [s * st.response(p, ch.freq_hz) for s, ch in zip(sens, meas.channels)]
@@ -306,16 +306,30 @@ def identify_host(pose: TimeSeries, imu: TimeSeries, dof: str, sensor: Model,
         fit2 = _fit(meas, sens, st2, _starts(tau0, fit.x))
         p = _f_test(chi2(fit), chi2(fit2), 2, n_res - fit2.x.size)
         tests[f"mode_{st2.n_modes}"] = p
-        if p >= F_TEST_ALPHA:
+        if p >= F_TEST_ALPHA or not _resolved(_host_fit(meas, sens, st2, fit2, n_res,
+                                                        host_lines, {}).modes):
             break
         st, fit = st2, fit2
     stg = _Structure(st.n_modes, True)
     fitg = _fit(meas, sens, stg, [np.concatenate([fit.x[:1], [0.0], fit.x[1:]])])
     p = _f_test(chi2(fit), chi2(fitg), 1, n_res - fitg.x.size)
     tests["gain"] = p
-    if p < F_TEST_ALPHA:
+    if p < F_TEST_ALPHA and not _contains_one(_host_fit(meas, sens, stg, fitg, n_res,
+                                                         host_lines, {}).gain_ci95):
         st, fit = stg, fitg
     return _host_fit(meas, sens, st, fit, n_res, host_lines, tests)
+
+
+def _contains_one(ci: tuple[float, float]) -> bool:
+    return ci[0] <= 1.0 <= ci[1]
+
+
+def _resolved(modes: Sequence[Mode]) -> bool:
+    """Modes are told apart when their frequency intervals are finite and disjoint."""
+    ms = sorted(modes, key=lambda m: m.freq_hz)
+    if any(not (m.freq_ci95[1] < 2.0 * m.freq_ci95[0]) for m in ms):
+        return False
+    return all(a.freq_ci95[1] < b.freq_ci95[0] for a, b in zip(ms, ms[1:]))
 
 
 def _f_test(chi2_small: float, chi2_big: float, dk: int, dof_big: int) -> float:
@@ -455,10 +469,11 @@ def design_compensation(host: HostFit, target: Model, freq_hz: np.ndarray,
     The notches' pole frequency ratio (at most ``10^(gain_limit_db / 40)``, so the gain stays
     within the limit), their pole damping (0.5-1.2) and the emulator delay (>= 0) minimise the
     relative complex error of ``H E`` against ``T`` on a dense grid over the band of the lines
-    ``freq_hz``; the design without notches is taken when it is better.
+    ``freq_hz``.  Every host mode (damping <= :data:`MAX_MODE_DAMPING`) is inverted, also when
+    the budget is exhausted: a delay cannot be undone, the gain can (the lag is then residual).
     """
-    if not gain_limit_db > 0:
-        raise ConfigError(f"gain limit must be > 0 dB, got {gain_limit_db}")
+    if not (gain_limit_db > 0 and math.isfinite(gain_limit_db)):
+        raise ConfigError(f"gain limit must be a positive number of dB, got {gain_limit_db}")
     dof = host.dof
     i = dof_index(dof)
     f = np.geomspace(float(np.min(freq_hz)), float(np.max(freq_hz)), 60)
@@ -470,30 +485,31 @@ def design_compensation(host: HostFit, target: Model, freq_hz: np.ndarray,
                     "mode (not inverted; if it is the sensor's, name the sensor)"
                     for m in host.modes if m.damping > MAX_MODE_DAMPING)
     r_max = 10 ** (gain_limit_db / 40.0)
-    best = None
-    for use in ([modes, []] if modes else [[]]):
-        lag0 = sum(2 * 0.7 / (2 * math.pi * m.freq_hz * r_max) - m.lag_s for m in use)
-        p0 = [max(tau_t - host.effective_delay_s - lag0, 0.0)]
-        lo, hi = [0.0], [max(tau_t, 1e-6)]
-        for _ in use:
-            p0 += [r_max, 0.7]
-            lo += [1.0, 0.5]
-            hi += [r_max, 1.2]
-        p0 = np.clip(p0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
-        r = optimize.least_squares(lambda p: _design_cost(host, t_resp, t0, f, use, p), p0,
-                                   bounds=(lo, hi))
-        if best is None or r.cost < best[0].cost * (1 - 1e-6):
-            best = (r, use)
-    r, use = best
+    lag0 = sum(2 * 0.7 / (2 * math.pi * m.freq_hz * r_max) - m.lag_s for m in modes)
+    p0 = [max(tau_t - host.effective_delay_s - lag0, 0.0)]
+    lo, hi = [0.0], [max(tau_t, 1e-6)]
+    for _ in modes:
+        p0 += [r_max, 0.7]
+        lo += [1.0, 0.5]
+        hi += [r_max, 1.2]
+    p0 = np.clip(p0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+    r = optimize.least_squares(lambda p: _design_cost(host, t_resp, t0, f, modes, p), p0,
+                               bounds=(lo, hi))
+    use = modes
     notches = [_notch(m, r.x[1 + 2 * j], r.x[2 + 2 * j]).with_dofs([dof])
                for j, m in enumerate(use)]
     notches = [_limit_gain(n, gain_limit_db) for n in notches]
     gain_k = 1.0 / host.gain if host.gain_significant else None
     comp = Compensation(dof, tau_t, host.delay_s, sum(m.lag_s for m in host.modes),
-                        sum(n.lag_s for n in notches), float(r.x[0]), 0.0, tuple(notches),
+                        sum(n.lag_s for n in notches), _tidy_delay(r.x[0]), 0.0, tuple(notches),
                         gain_k, skipped)
     return dataclasses.replace(comp, residual_delay_s=_residual_delay(
         host.response(f) * comp.response(target, f) / t_resp, f))
+
+
+def _tidy_delay(tau_s: float) -> float:
+    """The optimiser's delay with its bound's round-off removed (s; 0 below 1 us)."""
+    return 0.0 if tau_s < 1e-6 else float(tau_s)
 
 
 def _limit_gain(n: Notch, gain_limit_db: float) -> Notch:
@@ -715,6 +731,8 @@ def compensate(setpoint: TimeSeries, pose: TimeSeries, imu: TimeSeries, target: 
     """
     if not target.linear:
         raise ConfigError("the target must be linear (a chain the emulator can invert into)")
+    if not (gain_limit_db > 0 and math.isfinite(gain_limit_db)):
+        raise ConfigError(f"gain limit must be a positive number of dB, got {gain_limit_db}")
     dofs = list(dofs) if dofs else excited_dofs(setpoint)
     if not dofs:
         raise CompensationError("the setpoint drives no DOF")
