@@ -34,7 +34,7 @@ setup(
         *tree("msg_schemas"),
     ],
     python_requires=">=3.10",
-    install_requires=["setuptools", "numpy", "scipy", "pyyaml", "matplotlib", "mcap",
+    install_requires=["setuptools", "numpy", "scipy", "numba", "pyyaml", "matplotlib", "mcap",
                       "zstandard", "rosbags", *ROS_WHEELS],
     extras_require={"test": ["pytest"]},
     zip_safe=False,

@@ -161,36 +161,60 @@ def _peak_speed(dof: str, dt_s: float = 0.004) -> float:
     return float(np.max(np.abs(sig.sample_rates(t)[0][:, DOFS.index(dof)])))
 
 
+#: Simulation steps per recorded sample: the truth runs on a grid this much finer than the
+#: record, so that its own discretisation does not become a hidden effect.
+OVERSAMPLE = 8
+
+
 def measure_case(case: Case, dt_s: float = 0.004, scale: float = 1.0
                  ) -> tuple[TimeSeries, TimeSeries]:
-    """Setpoint and noisy measured output of the truth model (pose or IMU series)."""
+    """Setpoint and noisy measured output of the truth model (pose or IMU series).
+
+    The truth is simulated on a grid :data:`OVERSAMPLE` times finer than the record.  A pose
+    is the simulated pose at each recorded stamp; an IMU reports the mean of its specific
+    force and body rates over its sample interval centred on the stamp (trapezoidal rule on
+    the fine grid), as an integrating digital IMU does.
+    """
     rng = np.random.default_rng(case.seed + 7919)
     sig = _signal(case.dof, scale)
-    t = np.arange(0.0, sig.duration_s, dt_s)
-    u = sig.sample(t)
-    pos, vel, acc = case.truth.simulate(t, u)
-    sp = TimeSeries(t, u, DOFS, INPUT_TOPIC)
+    n = int(round(sig.duration_s / dt_s))
+    t = dt_s * np.arange(n)
+    t_fine = (dt_s / OVERSAMPLE) * np.arange((n - 1) * OVERSAMPLE + 1)
+    u_fine = sig.sample(t_fine)
+    vel_in, acc_in = sig.sample_rates(t_fine)
+    pos, vel, acc = case.truth.simulate(t_fine, u_fine, vel_in, acc_in)
+    sp = TimeSeries(t, u_fine[::OVERSAMPLE], DOFS, INPUT_TOPIC)
     if case.output == "pose":
-        y = pos + rng.normal(0.0, NOISE["pose"][0], pos.shape)
+        y = pos[::OVERSAMPLE] + rng.normal(0.0, NOISE["pose"][0], (n, 6))
         return sp, TimeSeries(t, y, DOFS, OUTPUT_TOPICS["pose"])
-    return sp, TimeSeries(t, _imu_values(pos, vel, acc, rng), IMU_FIELDS, OUTPUT_TOPICS["imu"])
+    fine = _imu_values(pos, vel, acc)
+    w = np.ones(OVERSAMPLE + 1)
+    w[[0, -1]] = 0.5
+    w /= w.sum()
+    half = OVERSAMPLE // 2
+    avg = np.stack([np.convolve(fine[:, j], w, mode="same") for j in range(6)], axis=1)
+    idx = np.arange(n) * OVERSAMPLE
+    inside = (idx >= half) & (idx <= fine.shape[0] - 1 - half)
+    vals = np.where(inside[:, None], avg[idx], fine[idx, :6])
+    na, nw = NOISE["imu"]
+    noise = np.concatenate([rng.normal(0, na, (n, 3)), rng.normal(0, nw, (n, 3))], axis=1)
+    return sp, TimeSeries(t, np.concatenate([vals + noise, fine[idx, 6:]], axis=1),
+                          IMU_FIELDS, OUTPUT_TOPICS["imu"])
 
 
 IMU_FIELDS = ("accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2", "rate_x_rad_s", "rate_y_rad_s",
               "rate_z_rad_s", "qx", "qy", "qz", "qw")
 
 
-def _imu_values(pos, vel, acc, rng) -> np.ndarray:
-    """Specific force (body frame, +g on z at rest), body rates and attitude, with noise."""
+def _imu_values(pos, vel, acc) -> np.ndarray:
+    """Specific force (body frame, +g on z at rest), body rates and attitude (noise-free)."""
     rpy = pos[:, 3:6]
     r = euler_to_matrix(rpy)
     a = acc[:, :3] + np.array([0.0, 0.0, GRAVITY_M_S2])
     f = np.einsum("nji,nj->ni", r, a)
     w = euler_rates_to_body(rpy, vel[:, 3:6])
     q = euler_to_quat(rpy[:, 0], rpy[:, 1], rpy[:, 2])
-    na, nw = NOISE["imu"]
-    return np.concatenate([f + rng.normal(0, na, f.shape), w + rng.normal(0, nw, w.shape), q],
-                          axis=1)
+    return np.concatenate([f, w, q], axis=1)
 
 
 def write_case_bag(case: Case, path: str | Path, dt_s: float = 0.004,

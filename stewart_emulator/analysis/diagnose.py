@@ -34,9 +34,10 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy import optimize, stats
 
-from stewart_emulator.analysis.compare import (Measurement, channel_value, misfit,
-                                               outputs_from_states, predict_channels,
-                                               simulate_outputs, weighted_residuals)
+from stewart_emulator.analysis.compare import misfit, weighted_residuals
+from stewart_emulator.analysis.measurement import (Measurement, channel_value, predict_channels,
+                                                   sensed_outputs, simulate_outputs,
+                                                   simulate_states)
 from stewart_emulator.core.blocks import Block, ParamSpec
 from stewart_emulator.core.dofs import DOFS, dof_index, is_rotation
 from stewart_emulator.core.effects.coupling import CrossBlock
@@ -57,8 +58,6 @@ EXPLAINED_CHI2 = 3.0
 #: Simulated (expensive) candidates polished to their optimum; the others are scored at the
 #: best point of their start grid.
 N_POLISH = 3
-#: Time step of the nonlinear candidates' simulations (s); finer grids are decimated.
-NONLINEAR_DT_S = 0.004
 
 
 # --- the problem -----------------------------------------------------------------------------
@@ -77,8 +76,8 @@ class Problem:
 
     @classmethod
     def build(cls, meas: Measurement, model: Model) -> "Problem":
-        states = [model.simulate(r.t_s, r.u) for r in meas.runs]
-        outs = [outputs_from_states(r, st) for r, st in zip(meas.runs, states)]
+        states = [simulate_states(model, r) for r in meas.runs]
+        outs = [sensed_outputs(r, st) for r, st in zip(meas.runs, states)]
         j = dof_index(meas.dof)
         main = [tuple(x[:, j] for x in st) for st in states]
         return cls(meas, model, outs, predict_channels(meas, outs), main)
@@ -289,13 +288,11 @@ class Refit(Candidate):
         key = id(problem)
         if self._pre_key != key:
             j = dof_index(problem.dof)
-            self._pre = [tuple(x[:, j] for x in pre.simulate(r.t_s, r.u))
+            self._pre = [tuple(x[:, j] for x in simulate_states(pre, r))
                          for r in problem.meas.runs]
             self._pre_key = key
-        mains = []
-        for run, states in zip(problem.meas.runs, self._pre):
-            dom = run.out[problem.dof][2]
-            mains.append((run.t_s, _through(new, run.t_s, states, dom), dom))
+        mains = [_sensed(run, problem.dof, _through(new, run.sim_dt_s, states))
+                 for run, states in zip(problem.meas.runs, self._pre)]
         pred = problem.replace_main(mains)
         for i, ch in enumerate(problem.meas.channels):
             if ch.out_dof == problem.dof:
@@ -431,16 +428,15 @@ class AddNonlinear(Candidate):
         b = self.block(values, problem.dof)
         if self.at == "input":
             return self._predict_at_input(problem, b)
-        mains = []
-        for run, states in zip(problem.meas.runs, problem.base_states):
-            dom = run.out[problem.dof][2]
-            mains.append((run.t_s, _through(b, run.t_s, states, dom), dom))
+        mains = [_sensed(run, problem.dof, _through(b, run.sim_dt_s, states))
+                 for run, states in zip(problem.meas.runs, problem.base_states)]
         return problem.replace_main(mains)
 
     def _predict_at_input(self, problem, b: Block) -> list[np.ndarray]:
         j = dof_index(problem.dof)
-        outs = [{problem.dof: (r.t_s, _through(b, r.t_s, _rates(r.t_s, r.u[:, j]), "position"),
-                               "position")} for r in problem.meas.runs]
+        outs = [{problem.dof: _sensed(r, problem.dof, _through(
+            b, r.sim_dt_s, (r.sim_u[:, j], r.sim_v[:, j], r.sim_a[:, j])))}
+            for r in problem.meas.runs]
         pred = []
         for ch, base in zip(problem.meas.channels, problem.base_pred):
             if ch.out_dof != problem.dof:
@@ -461,52 +457,18 @@ class AddNonlinear(Candidate):
         return EVIDENCE.get(self.effect, _generic_evidence)(problem, self, values) + where
 
 
-def _rates(t: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``(pos, vel, acc)`` of a sampled position, rates by differences (as Model.simulate)."""
-    dt = float(t[1] - t[0])
-    vel = np.gradient(pos, dt)
-    return pos, vel, np.gradient(vel, dt)
+def _sensed(run, dof: str, states: tuple) -> tuple:
+    """One DOF's simulated ``(pos, vel, acc)`` as its output reads it: ``(t_s, x, domain)``."""
+    t_o, _, dom = run.out[dof]
+    return t_o, run.sense(dof, *states), dom
 
 
-def _through(block: Block, t: np.ndarray, states: tuple, domain: str) -> np.ndarray:
-    """Run ``block`` on simulated ``(pos, vel, acc)`` of one DOF; return its output in
-    ``domain`` (decimated to ``NONLINEAR_DT_S`` and interpolated back)."""
-    dt = float(t[1] - t[0])
-    order = ("position", "velocity", "acceleration").index(domain)
-    step = max(1, int(round(NONLINEAR_DT_S / dt)))
-    if step > 1:
-        fine = _through(block, t[::step], tuple(x[::step] for x in states), domain)
-        return np.interp(t, t[::step], fine)
+def _through(block: Block, dt_s: float, states: tuple) -> tuple[np.ndarray, ...]:
+    """Run ``block`` on simulated ``(pos, vel, acc)`` of one DOF (on the simulation grid);
+    return its ``(pos, vel, acc)``."""
     pos, vel, acc = states
-    if block.effect in FAST_KERNELS:
-        return FAST_KERNELS[block.effect](block, dt, pos, vel, acc)[order]
-    out = block.simulate(dt, pos[:, None], vel[:, None], acc[:, None])
-    return out[order][:, 0]
-
-
-def _rate_limit_kernel(block: Block, dt_s: float, pos: np.ndarray, vel: np.ndarray,
-                       acc: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``rate_limit``'s ``(pos, vel, acc)`` by the rule of its BlockState, in plain floats."""
-    step = block.max_rate * dt_s
-    yk, vk = float(pos[0]), 0.0
-    ys, vs, accs = [], [], []
-    for x, v_in, a_in in zip(pos.tolist(), vel.tolist(), acc.tolist()):
-        d = x - yk
-        dy = step if d > step else (-step if d < -step else d)
-        v_new = dy / dt_s
-        a = (v_new - vk) / dt_s
-        yk += dy
-        vk = v_new
-        free = abs(x - yk) < 1e-12
-        ys.append(yk)
-        vs.append(v_in if free else v_new)
-        accs.append(a_in if free else a)
-    return np.asarray(ys), np.asarray(vs), np.asarray(accs)
-
-
-#: Fast paths for blocks whose own ``simulate`` loops over numpy steps (same results).
-FAST_KERNELS: dict[str, Callable[..., tuple[np.ndarray, ...]]] = {
-    "rate_limit": _rate_limit_kernel}
+    out = block.simulate(dt_s, pos[:, None], vel[:, None], acc[:, None])
+    return tuple(x[:, 0] for x in out)
 
 
 # --- the candidate library -------------------------------------------------------------------
@@ -955,6 +917,10 @@ def _refine_by_simulation(problem: Problem, verdict: CandidateFit, base) -> Cand
     sim = _Simulated(verdict.candidate, verdict.params)
     first = dataclasses.replace(verdict, error=misfit(problem.meas, sim.predict(
         problem, verdict.params)).error)
+    if problem.model.linear and not verdict.candidate.expensive:
+        # A linear block on a linear chain: the analytic prediction is the simulation's
+        # (both are exact, measurement.py), so the fit needs no re-run.
+        return first
     refined = fit_candidate(problem, sim, base.chi2, base.error)
     if refined is None or not refined.significant or refined.error > first.error:
         return first

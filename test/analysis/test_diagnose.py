@@ -186,18 +186,3 @@ def test_refit_of_a_nonlinear_block():
     assert (v.candidate.action, v.candidate.effect) == ("refit", "rate_limit")
     assert v.params["max_rate"] == pytest.approx(0.035, rel=0.03)
     assert v.error < 0.1 * d.baseline_error
-
-
-def test_fast_rate_limit_kernel_matches_the_block():
-    from stewart_emulator.core.registry import block_from_dict
-
-    block = block_from_dict({"effect": "rate_limit", "max_rate": 0.05})
-    dt = 0.004
-    t = np.arange(0, 6, dt)
-    pos = 0.02 * np.sin(2 * np.pi * 0.9 * t) + 0.003 * np.sin(2 * np.pi * 5.1 * t)
-    vel = np.gradient(pos, dt)
-    acc = np.gradient(vel, dt)
-    ref = block.simulate(dt, pos[:, None], vel[:, None], acc[:, None])
-    fast = D.FAST_KERNELS["rate_limit"](block, dt, pos, vel, acc)
-    for r, f in zip(ref, fast):
-        assert np.allclose(r[:, 0], f, atol=1e-12)

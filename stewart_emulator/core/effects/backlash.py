@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from stewart_emulator.core.effects.jit import njit
 from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
 
 
@@ -16,6 +17,27 @@ def play_step(y: float, x: float, half_width: float) -> float:
     if y - x > half_width:
         return x + half_width
     return y
+
+
+@njit
+def _play_column(pos, vel, half_width):
+    """:func:`play_step` over a column: output position, and rate (the input's while engaged,
+    zero inside the gap)."""
+    n = pos.shape[0]
+    y, v = np.empty(n), np.empty(n)
+    yk = pos[0]
+    for i in range(n):
+        x = pos[i]
+        if x - yk > half_width:
+            y_new = x - half_width
+        elif yk - x > half_width:
+            y_new = x + half_width
+        else:
+            y_new = yk
+        v[i] = vel[i] if y_new != yk else 0.0
+        yk = y_new
+        y[i] = yk
+    return y, v
 
 
 class BacklashState(BlockState):
@@ -66,18 +88,12 @@ class Backlash(Block):
         return BacklashState(0.5 * self.width, dt_s, np.asarray(pos0, dtype=float))
 
     def simulate(self, dt_s, pos, vel, acc):
-        y = np.empty_like(pos, dtype=float)
-        engaged = np.zeros(pos.shape, dtype=bool)
-        h = 0.5 * self.width
+        """Batch run of :class:`BacklashState`'s rule, per column (compiled)."""
+        y, v = np.empty(pos.shape), np.empty(pos.shape)
         for j in range(pos.shape[1]):
-            yk, out, eng = float(pos[0, j]), [], []
-            for x in pos[:, j].tolist():
-                y_new = play_step(yk, x, h)
-                eng.append(y_new != yk)
-                yk = y_new
-                out.append(yk)
-            y[:, j], engaged[:, j] = out, eng
-        v = np.where(engaged, vel, 0.0)
+            y[:, j], v[:, j] = _play_column(np.ascontiguousarray(pos[:, j], dtype=float),
+                                            np.ascontiguousarray(vel[:, j], dtype=float),
+                                            0.5 * float(self.width))
         return y, v, np.diff(v, axis=0, prepend=np.zeros((1, v.shape[1]))) / dt_s
 
     def frequency_response(self, freq_hz, amplitude=None, dof=None):

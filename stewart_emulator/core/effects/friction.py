@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from stewart_emulator.core.effects.jit import njit
 from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
 
 #: Integration sub-steps per tick (semi-implicit Euler with a stick-slip test).
@@ -98,7 +99,9 @@ class Friction(Block):
         y = np.empty_like(pos, dtype=float)
         v = np.empty_like(y)
         for j in range(pos.shape[1]):
-            y[:, j], v[:, j] = _run_column(pos[:, j].tolist(), dt_s, wn, zeta, coulomb)
+            y[:, j], v[:, j] = _friction_column(np.ascontiguousarray(pos[:, j], dtype=float),
+                                                float(dt_s), wn, float(zeta),
+                                                float(coulomb), SUBSTEPS)
         a = np.vstack([np.zeros((1, y.shape[1])), np.diff(v, axis=0) / dt_s])
         return y, v, a
 
@@ -110,18 +113,19 @@ class Friction(Block):
         return fun(f, amp)
 
 
-def _run_column(xs: list, dt_s: float, wn: float, zeta: float, coulomb: float
-                ) -> tuple[list, list]:
-    """:func:`friction_tick` over a whole column, inlined (the diagnosis runs it often)."""
-    h = dt_s / SUBSTEPS
+@njit
+def _friction_column(xs, dt_s, wn, zeta, coulomb, substeps):
+    """:func:`friction_tick` over a whole column (compiled; the diagnosis runs it often)."""
+    n = xs.shape[0]
+    ys, vs = np.empty(n), np.empty(n)
+    h = dt_s / substeps
     k2, c1 = wn * wn, 2.0 * zeta * wn
     y, v, xk = xs[0], 0.0, xs[0]
-    ys, vs = [], []
-    frac = [i / SUBSTEPS for i in range(1, SUBSTEPS + 1)]
-    for x1 in xs:
+    for i in range(n):
+        x1 = xs[i]
         dx = x1 - xk
-        for f in frac:
-            drive = k2 * (xk + dx * f - y) - c1 * v
+        for m in range(1, substeps + 1):
+            drive = k2 * (xk + dx * (m / substeps) - y) - c1 * v
             if v == 0.0:
                 if -coulomb <= drive <= coulomb:
                     continue
@@ -131,8 +135,8 @@ def _run_column(xs: list, dt_s: float, wn: float, zeta: float, coulomb: float
                 v = 0.0 if v_new * v < 0.0 else v_new
             y += h * v
         xk = x1
-        ys.append(y)
-        vs.append(v)
+        ys[i] = y
+        vs[i] = v
     return ys, vs
 
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from stewart_emulator.core.effects.jit import njit
 from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
 
 #: Input travel over which the loop state ``s`` turns over, as a fraction of ``width``.
@@ -19,6 +20,22 @@ def dahl_step(s: float, dx: float, transition: float) -> float:
         return s
     target = 1.0 if dx > 0 else -1.0
     return target + (s - target) * math.exp(-abs(dx) / transition)
+
+
+@njit
+def _dahl_column(pos, transition):
+    """:func:`dahl_step` over a column of input positions: the loop state per sample."""
+    n = pos.shape[0]
+    out = np.empty(n)
+    s, xk = 0.0, pos[0]
+    for i in range(n):
+        dx = pos[i] - xk
+        if dx != 0.0:
+            target = 1.0 if dx > 0 else -1.0
+            s = target + (s - target) * math.exp(-abs(dx) / transition)
+        xk = pos[i]
+        out[i] = s
+    return out
 
 
 class HysteresisState(BlockState):
@@ -78,19 +95,13 @@ class Hysteresis(Block):
         return HysteresisState(self.width, dt_s, np.asarray(pos0, dtype=float))
 
     def simulate(self, dt_s, pos, vel, acc):
-        y = np.empty_like(pos, dtype=float)
-        s_all = np.empty_like(y)
+        """Batch run of :class:`HysteresisState`'s rule, per column (compiled)."""
         h = 0.5 * self.width
         tr = max(TRANSITION_FRACTION * self.width, 1e-12)
+        s_all = np.empty(pos.shape)
         for j in range(pos.shape[1]):
-            col = pos[:, j].tolist()
-            xk, s, out, ss = col[0], 0.0, [], []
-            for x in col:
-                s = dahl_step(s, x - xk, tr)
-                xk = x
-                out.append(x - h * s)
-                ss.append(s)
-            y[:, j], s_all[:, j] = out, ss
+            s_all[:, j] = _dahl_column(np.ascontiguousarray(pos[:, j], dtype=float), tr)
+        y = pos - h * s_all
         v = vel - h * np.diff(s_all, axis=0, prepend=s_all[:1]) / dt_s
         a = np.vstack([np.zeros((1, v.shape[1])), np.diff(v, axis=0) / dt_s])
         return y, v, a

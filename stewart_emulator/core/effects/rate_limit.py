@@ -4,7 +4,29 @@ from __future__ import annotations
 
 import numpy as np
 
+from stewart_emulator.core.effects.jit import njit
 from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
+
+
+@njit
+def _rate_limit_column(pos, vel, acc, dt_s, max_rate):
+    """One column of :class:`RateLimitState` steps: ``(pos, vel, acc)`` of the output."""
+    n = pos.shape[0]
+    y, v, a = np.empty(n), np.empty(n), np.empty(n)
+    step = max_rate * dt_s
+    yk, vk = pos[0], 0.0
+    for i in range(n):
+        d = pos[i] - yk
+        dy = step if d > step else (-step if d < -step else d)
+        v_new = dy / dt_s
+        ak = (v_new - vk) / dt_s
+        yk += dy
+        vk = v_new
+        free = abs(pos[i] - yk) < 1e-12
+        y[i] = yk
+        v[i] = vel[i] if free else v_new
+        a[i] = acc[i] if free else ak
+    return y, v, a
 
 
 class RateLimitState(BlockState):
@@ -48,6 +70,17 @@ class RateLimit(Block):
 
     def new_state(self, dt_s, pos0):
         return RateLimitState(self.max_rate, dt_s, np.asarray(pos0, dtype=float))
+
+    def simulate(self, dt_s, pos, vel, acc):
+        """Batch run of :class:`RateLimitState`'s rule, per column (compiled)."""
+        out = [np.empty(pos.shape) for _ in range(3)]
+        for j in range(pos.shape[1]):
+            y, v, a = _rate_limit_column(np.ascontiguousarray(pos[:, j], dtype=float),
+                                         np.ascontiguousarray(vel[:, j], dtype=float),
+                                         np.ascontiguousarray(acc[:, j], dtype=float),
+                                         float(dt_s), float(self.max_rate))
+            out[0][:, j], out[1][:, j], out[2][:, j] = y, v, a
+        return tuple(out)
 
     def frequency_response(self, freq_hz, amplitude=None, dof=None):
         f = np.asarray(freq_hz, dtype=float)

@@ -1,0 +1,23 @@
+"""Compiled column kernels for the nonlinear blocks' batch simulations.
+
+The diagnosis simulates a nonlinear candidate hundreds of times on a 1 kHz grid; a Python loop
+over 80,000 samples costs tens of milliseconds, the compiled loop a fraction of one.  ``njit``
+is numba's when it is installed (a dependency of the package) and the identity otherwise, so
+the kernels are plain Python functions that give the same numbers either way (tested).
+"""
+
+from __future__ import annotations
+
+try:  # pragma: no cover - exercised by the import itself
+    from numba import njit as _numba_njit
+
+    def njit(fn):
+        """Compile ``fn`` with numba (cached on disk, no Python objects)."""
+        return _numba_njit(cache=True, nogil=True)(fn)
+
+    COMPILED = True
+except ImportError:  # pragma: no cover - numba is a dependency; this is the fallback
+    def njit(fn):
+        return fn
+
+    COMPILED = False
