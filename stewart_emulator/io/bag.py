@@ -85,6 +85,18 @@ def qos_yaml(reliable: bool = True, depth: int = 1000) -> str:
 _qos_yaml = qos_yaml
 
 
+def _qos_list(qos: str | list) -> list:
+    """QoS profiles as metadata version 9 stores them: a YAML list, not a string (the MCAP
+    channel metadata keeps the string)."""
+    if isinstance(qos, list):
+        return qos
+    try:
+        parsed = yaml.safe_load(qos)
+    except yaml.YAMLError:
+        return []
+    return parsed if isinstance(parsed, list) else []
+
+
 @dataclass(frozen=True)
 class TopicRecord:
     """A topic of a rosbag2 ``metadata.yaml``: name, type, QoS text, message count."""
@@ -98,7 +110,8 @@ class TopicRecord:
 
 def write_metadata(bag_dir: Path, files: list[tuple[str, int, int, int]],
                    topics: list[TopicRecord], storage: str = "mcap",
-                   ros_distro: str = "jazzy") -> None:
+                   ros_distro: str = "jazzy", compression_mode: str = "",
+                   compression_format: str = "") -> None:
     """Write a rosbag2 (version 9) ``metadata.yaml``.
 
     Parameters
@@ -106,6 +119,8 @@ def write_metadata(bag_dir: Path, files: list[tuple[str, int, int, int]],
     bag_dir : the bag directory.
     files : ``(name, start_ns, end_ns, message_count)`` per storage file, in order.
     topics : every topic with its true message count.
+    compression_mode, compression_format : rosbag2 compression (``""``: none; MCAP chunk
+        compression is not a rosbag2 mode).
     """
     starts = [f[1] for f in files if f[3]]
     ends = [f[2] for f in files if f[3]]
@@ -119,12 +134,12 @@ def write_metadata(bag_dir: Path, files: list[tuple[str, int, int, int]],
         "topics_with_message_count": [{
             "topic_metadata": {
                 "name": t.name, "type": t.msgtype, "serialization_format": "cdr",
-                "offered_qos_profiles": t.qos or qos_yaml(),
+                "offered_qos_profiles": _qos_list(t.qos or qos_yaml()),
                 "type_description_hash": t.type_hash,
             },
             "message_count": int(t.count)} for t in topics],
-        "compression_format": "",
-        "compression_mode": "",
+        "compression_format": compression_format,
+        "compression_mode": compression_mode,
         "relative_file_paths": [f[0] for f in files],
         "files": [{"path": name,
                    "starting_time": {"nanoseconds_since_epoch": int(a if n else 0)},

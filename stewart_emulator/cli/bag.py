@@ -1,0 +1,60 @@
+"""``stewart-emulator bag {info,recover}``: the ``ros2 bag`` tools a pip install lacks.
+
+* ``bag info BAG [--json OUT]``: storage, compression, files, start, duration and, per topic,
+  type, message count and mean rate, for every storage the analysis reads.
+* ``bag recover IN OUT [--json OUT]``: rewrite a truncated or footer-less MCAP recording (a
+  killed recorder) as a complete rosbag2 bag that rosbags, ``ros2 bag`` and Foxglove open;
+  says what was recovered and what was lost.  Never overwrites IN or an existing OUT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from stewart_emulator.cli.paths import write_json
+
+COMMAND = "bag"
+HELP = "bag tools: info (what a bag holds), recover (repair a killed recorder's bag)"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="bag_action", metavar="ACTION", required=True,
+                           parser_class=type(p))
+    info = sub.add_parser("info", help="storage, files, times and topics of a bag (any "
+                          "storage)", description="storage, compression, files, start, "
+                          "duration and per topic its type, message count and mean rate")
+    info.add_argument("bag", help="rosbag2 directory, .mcap, .db3 or ROS 1 .bag file")
+    info.add_argument("--json", metavar="OUT", help="write the summary as JSON ('-': stdout)")
+    info.set_defaults(_bag_run=_info)
+    rec = sub.add_parser("recover", help="rewrite a truncated or footer-less MCAP recording "
+                         "as a complete rosbag2 bag", description="keep every complete chunk "
+                         "and message, schemas and channels; rebuild summary, index and "
+                         "metadata.yaml; report what was lost")
+    rec.add_argument("input", metavar="IN", help="the damaged bag (directory or .mcap)")
+    rec.add_argument("output", metavar="OUT", help="bag directory to create (must not exist)")
+    rec.add_argument("--json", metavar="REPORT", help="write the recovery report as JSON "
+                     "('-': stdout)")
+    rec.set_defaults(_bag_run=_recover)
+
+
+def _info(args: argparse.Namespace) -> int:
+    from stewart_emulator.io.info import bag_info
+
+    res = bag_info(args.bag)
+    print(res.text(), file=sys.stderr if args.json == "-" else sys.stdout)
+    write_json(res.to_json(), args.json)
+    return 0
+
+
+def _recover(args: argparse.Namespace) -> int:
+    from stewart_emulator.io.recover import recover_bag
+
+    res = recover_bag(args.input, args.output)
+    print(res.text(), file=sys.stderr)
+    write_json(res.to_json(), args.json)
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    return args._bag_run(args)

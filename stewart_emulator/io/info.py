@@ -1,0 +1,161 @@
+"""What a bag holds, as ``ros2 bag info`` tells it: storage, files, times, topics.
+
+:func:`bag_info` reads every storage the analysis reads and counts the messages actually in
+the files (not the counts ``metadata.yaml`` claims, which a killed recorder leaves at zero).
+Times are log (receive) times.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from stewart_emulator.core.series import stamp_ns_to_s
+from stewart_emulator.io.raw import RawTopic
+from stewart_emulator.io.source import BagSource, open_source
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    """One topic: type, message count, first and last log time (ns since the epoch)."""
+
+    name: str
+    msgtype: str
+    count: int
+    first_ns: int
+    last_ns: int
+
+    @property
+    def rate_hz(self) -> float | None:
+        """Mean rate, ``(count - 1) / (last - first)``; None with fewer than two messages
+        or no time between them."""
+        if self.count < 2 or self.last_ns <= self.first_ns:
+            return None
+        return (self.count - 1) / stamp_ns_to_s(self.last_ns - self.first_ns)
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """A bag's summary.
+
+    Attributes
+    ----------
+    path : the bag as named.
+    storage : ``mcap``, ``sqlite3`` or ``rosbag1``.
+    compression : ``none``, ``zstd chunks`` / ``lz4 chunks`` (MCAP), ``message zstd`` or
+        ``file zstd`` (rosbag2 modes).
+    files : storage file names, in order.
+    complete : False for an MCAP file without its footer (a killed recorder; see
+        ``bag recover``), else True.
+    topics : per topic, in name order.
+    """
+
+    path: Path
+    storage: str
+    compression: str
+    files: tuple[str, ...]
+    complete: bool
+    topics: tuple[TopicSummary, ...]
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self.topics)
+
+    @property
+    def start_ns(self) -> int | None:
+        firsts = [t.first_ns for t in self.topics if t.count]
+        return min(firsts) if firsts else None
+
+    @property
+    def end_ns(self) -> int | None:
+        lasts = [t.last_ns for t in self.topics if t.count]
+        return max(lasts) if lasts else None
+
+    @property
+    def duration_s(self) -> float:
+        if self.start_ns is None:
+            return 0.0
+        return float(stamp_ns_to_s(self.end_ns - self.start_ns))
+
+    def to_json(self) -> dict:
+        """``{"storage", "compression", "complete", "files", "start_s", "duration_s",
+        "message_count", "topics": {name: {"type", "count", "rate_hz"}}}``."""
+        return {
+            "bag": str(self.path), "storage": self.storage, "compression": self.compression,
+            "complete": self.complete, "files": list(self.files),
+            "start_s": None if self.start_ns is None else float(stamp_ns_to_s(self.start_ns)),
+            "duration_s": self.duration_s, "message_count": self.message_count,
+            "topics": {t.name: {"type": t.msgtype, "count": t.count, "rate_hz": t.rate_hz}
+                       for t in self.topics},
+        }
+
+    def text(self) -> str:
+        """A ``ros2 bag info``-like table."""
+        start = "-" if self.start_ns is None else f"{stamp_ns_to_s(self.start_ns):.9f}"
+        lines = [f"bag:         {self.path}",
+                 f"storage:     {self.storage} ({self.compression})"
+                 + ("" if self.complete else ", incomplete: no footer (stewart-emulator bag "
+                    "recover makes it whole)"),
+                 f"files:       {', '.join(self.files)}",
+                 f"start:       {start} s",
+                 f"duration:    {self.duration_s:.3f} s",
+                 f"messages:    {self.message_count}",
+                 "topics:"]
+        width = max([len(t.name) for t in self.topics] + [5])
+        for t in self.topics:
+            rate = "-" if t.rate_hz is None else f"{t.rate_hz:.2f} Hz"
+            lines.append(f"  {t.name:<{width}}  {t.msgtype:<36}  {t.count:>9}  {rate:>11}")
+        return "\n".join(lines)
+
+
+def _summaries(raws: dict[str, RawTopic]) -> tuple[TopicSummary, ...]:
+    out = []
+    for name in sorted(raws):
+        r = raws[name]
+        ln = r.log_ns
+        out.append(TopicSummary(name, r.msgtype, len(ln), min(ln) if ln else 0,
+                                max(ln) if ln else 0))
+    return tuple(out)
+
+
+def _mcap_info(src: BagSource) -> tuple[dict[str, RawTopic], str, bool]:
+    from stewart_emulator.io.mcap_scan import scan_mcap
+
+    raws: dict[str, RawTopic] = {}
+    comps: set = set()
+    complete = True
+    for f in src.files:
+        scan = scan_mcap(f)
+        comps |= scan.chunk_compression
+        complete = complete and scan.stats.has_footer
+        for cid, ch in scan.channels.items():
+            m = scan.msgs.get(cid)
+            part = RawTopic(scan.msgtype(cid), m.log_ns if m else [], [])
+            raws.setdefault(ch.topic, RawTopic(part.msgtype)).log_ns.extend(part.log_ns)
+    named = sorted(c for c in comps if c)
+    comp = " + ".join(f"{c} chunks" for c in named) or "none"
+    return raws, comp, complete
+
+
+def bag_info(path: str | Path) -> BagInfo:
+    """Summarise a bag of any storage.
+
+    Raises
+    ------
+    BagFormatError
+        The bag cannot be read.
+    """
+    src = open_source(path)
+    if src.fast_path:
+        raws, comp, complete = _mcap_info(src)
+    else:
+        from stewart_emulator.io import rosbags_reader
+
+        raws, complete = rosbags_reader.read_raw(src), True
+        comp = (f"{src.compression_mode} {src.compression_format}" if src.compression_mode
+                else "none")
+    files = tuple(f.name for f in src.files)
+    return BagInfo(src.path, src.storage, comp, files, complete, _summaries(raws))
+
+
+__all__ = ["BagInfo", "TopicSummary", "bag_info"]
