@@ -843,8 +843,16 @@ class Fidelity:
     gain_ci_db: np.ndarray
     error: float
 
-    def max_gain_error_db(self, max_freq_hz: float = math.inf) -> float:
-        return max(abs(x.gain_db) for x in self.lines if x.freq_hz <= max_freq_hz + 1e-9)
+    def max_gain_error_db(self, max_freq_hz: float = math.inf,
+                          max_ci_db: float = math.inf) -> float:
+        """Largest ``|gain over target|`` (dB) over the lines up to ``max_freq_hz`` whose 95 %
+        gain interval half-width is at most ``max_ci_db`` (0 when none qualifies)."""
+        return max([abs(x.gain_db) for x, c in zip(self.lines, self.gain_ci_db)
+                    if x.freq_hz <= max_freq_hz + 1e-9 and c <= max_ci_db] or [0.0])
+
+    def unresolved_hz(self, max_ci_db: float) -> list[float]:
+        """Lines whose 95 % gain interval is wider than ``+-max_ci_db`` (too noisy to judge)."""
+        return [x.freq_hz for x, c in zip(self.lines, self.gain_ci_db) if c > max_ci_db]
 
     def to_json(self) -> dict:
         return {"label": self.label, "delay_given_fb": {

@@ -6,10 +6,15 @@
 3. ``diagnose`` the measurement against the model the emulator ran — the IMU sees the SRS
    host too (its delay and its slight resonance), so the tool should find what the model
    lacks — and write the fixed model; a second round diagnoses the fixed model;
-4. ``compare`` the models before and after each fix: the error falls.
+4. ``compare`` the models before and after each fix: the error falls;
+5. close the loop: ``compensate`` the host from the recording (MPI IMU taken out), ``run``
+   the same scenario again with the compensated model, and measure the cabin against the
+   target (the reduced model) before and after: the delay fitted with fb known, the gain per
+   line, the error; one Bode and one Nichols plot with both runs and the target.
 
 Everything lands in OUT: ``bag/``, ``report_<dof>/index.html``, ``diagnosis_<dof>_<n>.json``,
-``model_fixed_<dof>_<n>.yaml``, ``compare_<dof>/index.html``.
+``model_fixed_<dof>_<n>.yaml``, ``compare_<dof>/index.html``, ``model_compensated.yaml``,
+``compensate.json``, ``compensated/bag/``, ``fidelity.json``, ``fidelity_<dof>/index.html``.
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="out", help="output directory (default: out)")
     p.add_argument("--bag", help="skip the run and use this bag")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID to use")
+    p.add_argument("--after-bag", help="skip the second run and use this bag (recorded with "
+                   "the compensated model)")
 
 
 def _have(cmd: str) -> bool:
@@ -81,9 +88,83 @@ def run(args: argparse.Namespace) -> int:
             for m in models:
                 argv += ["--model", m]
             failures += _step(f"compare {dof}: the model before and after each fix", argv) != 0
+    if _have("compensate"):
+        failures += _close_loop(out, bag, model, args) != 0
     print(f"\nDone. Open {out}/report_heave/index.html (and the other report folders).",
           file=sys.stderr)
     return 1 if failures else 0
+
+
+#: Lines whose 95 % gain interval is wider than +- this (dB) are too noisy to judge a gain
+#: error by (the MPI IMU's accelerometer at the 20 mm, 0.1 Hz heave line).
+RESOLVED_DB = 0.5
+#: The paper's Table 5 (MPI IMU on the SRS, tau = 0.035 s): measured delay with fb known (s).
+PAPER_TABLE5_S = {"heave": 0.059, "pitch": 0.058}
+
+
+def _close_loop(out: Path, bag: Path, target_path: str, args: argparse.Namespace) -> int:
+    """compensate -> run again with the compensated model -> cabin vs target, before/after."""
+    from stewart_emulator.core.scenario import load_scenario
+
+    sensor = load_scenario(config_path("scenarios", "default.yaml")).imu.name
+    comp = out / "model_compensated.yaml"
+    rc = _step("compensate: the host from the recording, the MPI IMU taken out", [
+        "compensate", str(bag), "--target", target_path, "--sensor", sensor,
+        "--write-model", str(comp), "--json", str(out / "compensate.json"),
+        "--report", str(fresh_path(out / "compensate_report"))])
+    if rc != 0 or not comp.exists():
+        return rc or 1
+    if args.after_bag:
+        bag2 = Path(args.after_bag)
+    else:
+        print(f"\n== run again on the same host with the compensated model\n   "
+              f"stewart-emulator run --model {comp} --out {out / 'compensated'}",
+              file=sys.stderr)
+        bag2 = run_pipeline(None, out / "compensated", args.domain_id, model_path=comp)
+    return _fidelity(out, bag, bag2, target_path, sensor)
+
+
+def _fidelity(out: Path, bag1: Path, bag2: Path, target_path: str, sensor_name: str) -> int:
+    from stewart_emulator.analysis.compensate import (fidelity, sensor_model,
+                                                      write_fidelity_report)
+    from stewart_emulator.cli.paths import write_json
+    from stewart_emulator.core.model import Model
+    from stewart_emulator.io.bag import read_topic
+
+    target, sensor = Model.load(target_path), sensor_model(sensor_name)
+    print("\n== the cabin against the target, before and after compensation", file=sys.stderr)
+    doc: dict = {"target": target.to_dict(), "sensor": sensor_name, "dofs": {}}
+    for dof in ("heave", "pitch"):
+        runs = [fidelity(read_topic(b, "/stewart/setpoint"), read_topic(b, "/stewart/imu/data"),
+                         dof, target, sensor, label)
+                for b, label in ((bag1, "before"), (bag2, "after compensation"))]
+        before, after = runs
+        doc["dofs"][dof] = {"before": before.to_json(), "after": after.to_json(),
+                            "error_ratio": before.error / max(after.error, 1e-12),
+                            "paper_table5_tau_s": PAPER_TABLE5_S[dof]}
+        for r in runs:
+            d = r.delay
+            noisy = r.unresolved_hz(RESOLVED_DB)
+            doc["dofs"][dof]["before" if r is before else "after"].update(
+                max_gain_error_resolved_db=r.max_gain_error_db(7.1, RESOLVED_DB),
+                unresolved_hz=noisy)
+            print(f"   {dof:5s} {r.label:18s}: delay (fb {d.fb_hz:g} Hz known) "
+                  f"{1e3 * d.tau_s:5.1f} ms [{1e3 * d.ci95[0]:.1f}, {1e3 * d.ci95[1]:.1f}]; "
+                  f"largest gain error up to 7.1 Hz {r.max_gain_error_db(7.1, RESOLVED_DB):.2f}"
+                  f" dB (lines known to +-{RESOLVED_DB:g} dB"
+                  + (f"; {', '.join(f'{f:g}' for f in noisy)} Hz noisier" if noisy else "")
+                  + f"); error vs target {r.error:.3g}", file=sys.stderr)
+        print(f"   {dof:5s} error {before.error / max(after.error, 1e-12):.1f}x lower; paper "
+              f"Table 5 (uncompensated): {1e3 * PAPER_TABLE5_S[dof]:.0f} ms", file=sys.stderr)
+        path = write_fidelity_report(
+            fresh_path(out / f"fidelity_{dof}"), dof, [r.df for r in runs],
+            [r.label for r in runs], target,
+            notes=[f"{r.label}: delay with fb known {1e3 * r.delay.tau_s:.1f} ms, largest gain "
+                   f"error {r.max_gain_error_db(7.1):.2f} dB, error {r.error:.3g}"
+                   for r in runs])
+        print(f"   report {path}", file=sys.stderr)
+    write_json(doc, str(out / "fidelity.json"))
+    return 0
 
 
 def _say_verdict(path: Path) -> bool:
