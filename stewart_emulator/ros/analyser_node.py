@@ -1,12 +1,13 @@
 """analyser_node: live describing functions while a test runs, a report when it ends.
 
-Subscribes the setpoint (``input_topic``, PoseStamped, default ``/stewart/setpoint``) and the
+Subscribes the setpoint (``input_topic``, PoseStamped, default ``stewart/setpoint``) and the
 measured output (``output_topic``; ``output_type`` ``imu`` -> sensor_msgs/Imu, default
-``/stewart/imu/data``, or ``pose`` -> PoseStamped).  Every ``update_s`` it runs the offline
+``stewart/imu/data``, or ``pose`` -> PoseStamped).  Relative names resolve in the node's
+namespace (``/stewart/...`` with none).  Every ``update_s`` it runs the offline
 analysis (:func:`stewart_emulator.analysis.report.run_analysis`, the same code as
 ``stewart-emulator analyse``) on the latest ``window_periods`` whole periods and publishes
 
-* ``/stewart/analysis/describing_function`` (std_msgs/String): the ``analyse --json``
+* ``stewart/analysis/describing_function`` (std_msgs/String): the ``analyse --json``
   document of the window (dof, lines with 95% intervals and coherence, fits, noise ratio,
   criterion) plus ``"window": {"t0_s", "t1_s"}``;
 * a status on ``/diagnostics`` (periods seen, delay estimate, last error).
@@ -34,9 +35,22 @@ from stewart_emulator.core.dofs import DOFS
 from stewart_emulator.core.series import TimeSeries
 from stewart_emulator.errors import ConfigError, StewartError
 from stewart_emulator.ros import conversions as cv
-from stewart_emulator.ros.node_base import STREAM_QOS, Diagnostics, declare, run_node
+from stewart_emulator.ros.node_base import (
+    STREAM_QOS, Diagnostics, Param, accept, declare_all, refuse, run_node)
 
-DF_TOPIC = "/stewart/analysis/describing_function"
+DF_TOPIC = "stewart/analysis/describing_function"
+PARAMS = (
+    Param("input_topic", "stewart/setpoint", "setpoint topic", read_only=True),
+    Param("output_topic", "stewart/imu/data", "measured output topic", read_only=True),
+    Param("output_type", "imu", "imu or pose", read_only=True),
+    Param("dof", "", "DOF to analyse ('' = the most excited)"),
+    Param("period_s", 0.0, "test period (s), 0 = from the input", lo=0.0, hi=3600.0),
+    Param("fb_hz", 0.0, "fb held in the delay fit, 0 = fitted", lo=0.0, hi=1000.0),
+    Param("window_periods", 3, "whole periods per window", lo=1, hi=1000),
+    Param("update_s", 5.0, "analysis interval (s)", read_only=True, lo=0.1, hi=3600.0),
+    Param("buffer_s", 900.0, "history kept (s)", read_only=True, lo=1.0, hi=86400.0),
+    Param("report_dir", "", "report written on shutdown ('' = none)", read_only=True),
+)
 IMU_FIELDS = ("accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2", "rate_x_rad_s", "rate_y_rad_s",
               "rate_z_rad_s", "qx", "qy", "qz", "qw")
 
@@ -74,27 +88,19 @@ class _Buffer:
 
 
 class AnalyserNode(Node):
+    EXECUTABLE = "analyser_node"
+    PARAMS = PARAMS
+
     def __init__(self, name: str = "analyser_node", **kwargs) -> None:
         super().__init__(name, **kwargs)
-        self.input_topic = declare(self, "input_topic", "/stewart/setpoint", "setpoint topic",
-                                   read_only=True)
-        self.output_topic = declare(self, "output_topic", "/stewart/imu/data",
-                                    "measured output topic", read_only=True)
-        self.output_type = declare(self, "output_type", "imu", "imu or pose", read_only=True)
-        self.dof = declare(self, "dof", "", "DOF to analyse ('' = the most excited)")
-        self.period_s = declare(self, "period_s", 0.0, "test period (s), 0 = from the input",
-                                lo=0.0, hi=3600.0)
-        self.fb_hz = declare(self, "fb_hz", 0.0, "fb held in the delay fit, 0 = fitted",
-                             lo=0.0, hi=1000.0)
-        self.window_periods = declare(self, "window_periods", 3, "whole periods per window",
-                                      lo=1, hi=1000)
-        self.update_s = declare(self, "update_s", 5.0, "analysis interval (s)", read_only=True,
-                                lo=0.1, hi=3600.0)
-        keep = declare(self, "buffer_s", 900.0, "history kept (s)", read_only=True,
-                       lo=1.0, hi=86400.0)
-        self.report_dir = declare(self, "report_dir", "", "report written on shutdown ('' = "
-                                  "none)", read_only=True)
+        v = declare_all(self, PARAMS)
+        self.output_type, self.dof = v["output_type"], v["dof"]
+        self.period_s, self.fb_hz = v["period_s"], v["fb_hz"]
+        self.window_periods, self.update_s = v["window_periods"], v["update_s"]
+        self.report_dir, keep = v["report_dir"], v["buffer_s"]
         self._check()
+        self.input_topic = self.resolve_topic_name(v["input_topic"])
+        self.output_topic = self.resolve_topic_name(v["output_topic"])
         self._in = _Buffer(DOFS, self.input_topic, keep)
         self.create_subscription(PoseStamped, self.input_topic, self._on_input, STREAM_QOS)
         self._out = self._subscribe_output(keep)
@@ -104,6 +110,17 @@ class AnalyserNode(Node):
         self._timer = self.create_timer(self.update_s, self.update)
         self._diag = Diagnostics(self, "stewart_emulator: analyser_node", self._status)
         self.add_on_set_parameters_callback(self._on_set)
+        self.get_logger().info(
+            f"analysing {self.output_topic} ({self.output_type}) over {self.input_topic}, "
+            f"dof {self.dof or 'most excited'}, every {self.update_s:g} s on "
+            f"{self.window_periods} periods -> {self._pub.topic_name}"
+            + (f"; report to {self.report_dir} at stop" if self.report_dir else ""))
+
+    def summary(self) -> str:
+        """What the node did (for the log line at stop)."""
+        return (f"{len(self._in.t)} input and {len(self._out.t)} output samples held, "
+                f"{self.updates} live updates published"
+                + (f"; last: {self.last_error}" if self.last_error else ""))
 
     def _check(self) -> None:
         if self.output_type not in ("imu", "pose"):
@@ -112,8 +129,6 @@ class AnalyserNode(Node):
             raise ConfigError(f"dof must be one of {', '.join(DOFS)} or '', got {self.dof!r}")
 
     def _on_set(self, params):
-        from stewart_emulator.ros.node_base import accept, refuse
-
         for p in params:
             if p.name == "dof" and p.value and p.value not in DOFS:
                 return refuse(f"dof must be one of {', '.join(DOFS)} or ''")

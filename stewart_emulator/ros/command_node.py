@@ -6,8 +6,9 @@ horizontal circle, steps, CSV replay — given as a ``signal`` parameter in YAML
 a string), or as a ``scenario`` file's signal
 list.  A signal the MPI platform cannot perform (Table 1) is refused at start with one line.
 
-Stamps lie on a fixed grid ``t0 + k / rate_hz``; after a late callback every missed sample is
-published with its own stamp.  When the signal ends the node holds the neutral pose and sets
+Publishes ``stewart/setpoint`` (relative: ``/stewart/setpoint``, or inside the node's
+namespace).  Stamps lie on a fixed grid ``t0 + k / rate_hz``; after a late callback every
+missed sample is published with its own stamp.  When the signal ends the node holds the neutral pose and sets
 ``finished``.
 """
 
@@ -23,7 +24,21 @@ from rclpy.node import Node
 from stewart_emulator.core.signals import Signal, check_performable, signal_from_dict
 from stewart_emulator.errors import ConfigError
 from stewart_emulator.ros import conversions as cv
-from stewart_emulator.ros.node_base import STREAM_QOS, Diagnostics, declare, run_node
+from stewart_emulator.ros.node_base import STREAM_QOS, Diagnostics, Param, declare_all, run_node
+
+SETPOINT_TOPIC = "stewart/setpoint"
+
+PARAMS = (
+    Param("signal", "{type: multisine, dof: heave}",
+          "signal as a YAML mapping (core/signals.py types)"),
+    Param("scenario", "", "scenario YAML whose signals to play (overrides signal)"),
+    Param("rate_hz", 500.0, "publish rate (Hz)", read_only=True, lo=1.0, hi=10000.0),
+    Param("start_delay_s", 1.0, "neutral hold before the signal starts (s)", lo=0.0, hi=60.0),
+    Param("loop", False, "repeat the signal"),
+    Param("frame_id", "platform_neutral", "setpoint frame"),
+    Param("wait_for_subscribers", 0, "start only once this many subscribers are matched",
+          lo=0, hi=100),
+)
 
 
 def signal_from_parameters(signal_text: str, scenario_path: str) -> Signal:
@@ -42,34 +57,39 @@ def signal_from_parameters(signal_text: str, scenario_path: str) -> Signal:
 
 
 class CommandNode(Node):
+    EXECUTABLE = "command_node"
+    PARAMS = PARAMS
+
     def __init__(self, name: str = "command_node", signal: Signal | None = None,
                  **kwargs) -> None:
         super().__init__(name, **kwargs)
-        text = declare(self, "signal", "{type: multisine, dof: heave}",
-                       "signal as a YAML mapping (core/signals.py types)")
-        scenario = declare(self, "scenario", "", "scenario YAML whose signals to play")
-        self.rate_hz = declare(self, "rate_hz", 500.0, "publish rate (Hz)", read_only=True,
-                               lo=1.0, hi=10000.0)
-        self.start_delay_s = declare(self, "start_delay_s", 1.0,
-                                     "neutral hold before the signal starts (s)", lo=0.0, hi=60.0)
-        self.loop = declare(self, "loop", False, "repeat the signal")
-        self.frame_id = declare(self, "frame_id", "platform_neutral", "setpoint frame")
-        self.wait_for = declare(self, "wait_for_subscribers", 0,
-                                "start only once this many subscribers are matched", lo=0,
-                                hi=100)
-        self.signal = signal if signal is not None else signal_from_parameters(text, scenario)
+        v = declare_all(self, PARAMS)
+        self.rate_hz, self.start_delay_s = v["rate_hz"], v["start_delay_s"]
+        self.loop, self.frame_id, self.wait_for = v["loop"], v["frame_id"], v[
+            "wait_for_subscribers"]
+        self.signal = (signal if signal is not None
+                       else signal_from_parameters(v["signal"], v["scenario"]))
         check_performable(self.signal)
         self.finished = False
         self.published = 0
-        self._pub = self.create_publisher(PoseStamped, "/stewart/setpoint", STREAM_QOS)
+        self._pub = self.create_publisher(PoseStamped, SETPOINT_TOPIC, STREAM_QOS)
         self._t0: float | None = None
         self._k = 0
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self._diag = Diagnostics(self, "stewart_emulator: command_node", lambda: {
             "signal": self.signal.describe(), "published": self.published,
             "finished": self.finished})
-        self.get_logger().info(f"commanding {self.signal.describe()} "
-                               f"({self.signal.duration_s:.1f} s) at {self.rate_hz:g} Hz")
+        self.get_logger().info(
+            f"commanding {self.signal.describe()} ({self.signal.duration_s:.1f} s"
+            f"{', looped' if self.loop else ''}) at {self.rate_hz:g} Hz on "
+            f"{self._pub.topic_name} after {self.start_delay_s:g} s"
+            + (f" and {self.wait_for} subscribers" if self.wait_for else ""))
+
+    def summary(self) -> str:
+        """What the node did (for the log line at stop)."""
+        state = "finished" if self.finished else ("running" if self._t0 is not None
+                                                  else "not started")
+        return f"published {self.published} setpoints; signal {state}"
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -1,8 +1,9 @@
 """emulator_node: applies the chosen platform model to the setpoint stream at a fixed rate.
 
-Subscribes ``/stewart/setpoint`` (PoseStamped); publishes ``/stewart/platform/{pose,twist,accel}``
+Subscribes ``stewart/setpoint`` (PoseStamped); publishes ``stewart/platform/{pose,twist,accel}``
 for every tick of the model grid (stamps = model time), so a late timer callback publishes the
-missed ticks rather than losing them.
+missed ticks rather than losing them.  The names are relative: ``/stewart/...`` with no
+namespace, ``/NS/stewart/...`` under ``-r __ns:=/NS``.
 
 Parameters: ``model`` (YAML path; empty = reduced model from ``fb_hz`` and ``tau_s``),
 ``fb_hz``, ``tau_s``, ``rate_hz`` (read-only), ``frame_id``; safety (see ``docs/safety.md``):
@@ -29,20 +30,44 @@ from stewart_emulator.core.safety import (
 from stewart_emulator.errors import ConfigError, StewartError
 from stewart_emulator.ros import conversions as cv
 from stewart_emulator.ros.node_base import (
-    STREAM_QOS, Diagnostics, accept, declare, refuse, run_node)
+    STREAM_QOS, Diagnostics, Param, accept, declare_all, refuse, run_node)
 
-#: Safety parameters: name -> (default, description, lo, hi); arrays have six entries.
-SAFETY_PARAMS = {
-    "host_pos_min": (list(SRS_HOST_LIMITS.pos_lo), "host range, low end per DOF (m, rad)"),
-    "host_pos_max": (list(SRS_HOST_LIMITS.pos_hi), "host range, high end per DOF (m, rad)"),
-    "host_vel_max": (list(SRS_HOST_LIMITS.vel_max), "host speed per DOF (m/s, rad/s)"),
-    "host_acc_max": (list(SRS_HOST_LIMITS.acc_max), "host acceleration per DOF (m/s2, rad/s2)"),
-    "watchdog_timeout_s": (0.2, "input starvation before fading to neutral (s)", 0.01, 60.0),
-    "model_ramp_s": (0.5, "cross-fade time of a model change (s)", 0.0, 10.0),
-    "stamp_future_tol_s": (0.5, "largest setpoint stamp ahead of the clock (s)", 0.0, 60.0),
-    "stamp_stale_s": (5.0, "largest setpoint stamp behind the clock (s)", 0.01, 600.0),
-    "max_setpoint_rate_hz": (5000.0, "largest setpoint arrival rate (Hz)", 1.0, 1e6),
-}
+SETPOINT_TOPIC = "stewart/setpoint"
+POSE_TOPIC, TWIST_TOPIC, ACCEL_TOPIC = (f"stewart/platform/{k}" for k in ("pose", "twist",
+                                                                          "accel"))
+
+MODEL_PARAMS = (
+    Param("model", "", "model YAML path; empty: fb_hz and tau_s"),
+    Param("fb_hz", 5.0, "platform filter break frequency (Hz)", lo=0.01, hi=1000.0),
+    Param("tau_s", 0.035, "model delay (s)", lo=0.0, hi=10.0),
+    Param("rate_hz", 500.0, "tick rate (Hz)", read_only=True, lo=1.0, hi=10000.0),
+    Param("frame_id", "platform_neutral", "frame of the outputs"),
+)
+#: Safety parameters (docs/safety.md); arrays have six entries, surge .. yaw.
+SAFETY = (
+    Param("host_pos_min", [float(x) for x in SRS_HOST_LIMITS.pos_lo],
+          "host range, low end per DOF (m, rad)"),
+    Param("host_pos_max", [float(x) for x in SRS_HOST_LIMITS.pos_hi],
+          "host range, high end per DOF (m, rad)"),
+    Param("host_vel_max", [float(x) for x in SRS_HOST_LIMITS.vel_max],
+          "host speed per DOF (m/s, rad/s)"),
+    Param("host_acc_max", [float(x) for x in SRS_HOST_LIMITS.acc_max],
+          "host acceleration per DOF (m/s2, rad/s2)"),
+    Param("watchdog_timeout_s", 0.2, "input starvation before fading to neutral (s)",
+          lo=0.01, hi=60.0),
+    Param("model_ramp_s", 0.5, "cross-fade time of a model change (s)", lo=0.0, hi=10.0),
+    Param("stamp_future_tol_s", 0.5, "largest setpoint stamp ahead of the clock (s)",
+          lo=0.0, hi=60.0),
+    Param("stamp_stale_s", 5.0, "largest setpoint stamp behind the clock (s)",
+          lo=0.01, hi=600.0),
+    Param("max_setpoint_rate_hz", 5000.0, "largest setpoint arrival rate (Hz)",
+          lo=1.0, hi=1e6),
+)
+SAFETY_PARAMS = frozenset(p.name for p in SAFETY)
+PARAMS = MODEL_PARAMS + SAFETY + (
+    Param("max_input_wait_s", 0.25, "how long a tick waits for its setpoint after a stall "
+          "before holding the newest (s)", read_only=True, lo=0.0, hi=1.0),
+)
 
 
 @dataclass(frozen=True)
@@ -73,43 +98,45 @@ def safety_from_values(values: dict) -> SafetyConfig:
 
 
 class EmulatorNode(Node):
+    EXECUTABLE = "emulator_node"
+    PARAMS = PARAMS
+
     def __init__(self, name: str = "emulator_node", model: Model | None = None,
                  **kwargs) -> None:
         super().__init__(name, **kwargs)
-        self.cfg = EmulatorConfig(
-            model_path=declare(self, "model", "", "model YAML path; empty: fb_hz and tau_s"),
-            fb_hz=declare(self, "fb_hz", 5.0, "platform filter break frequency (Hz)",
-                          lo=0.01, hi=1000.0),
-            tau_s=declare(self, "tau_s", 0.035, "model delay (s)", lo=0.0, hi=10.0),
-            rate_hz=declare(self, "rate_hz", 500.0, "tick rate (Hz)", read_only=True,
-                            lo=1.0, hi=10000.0),
-            frame_id=declare(self, "frame_id", "platform_neutral", "frame of the outputs"),
-        )
-        self.safety_values = {k: declare(self, k, spec[0], spec[1], lo=spec[2], hi=spec[3])
-                              if len(spec) == 4 else declare(self, k, spec[0], spec[1])
-                              for k, spec in SAFETY_PARAMS.items()}
-        wait_s = declare(self, "max_input_wait_s", 0.25, "how long a tick waits for its "
-                         "setpoint after a stall before holding the newest (s)", read_only=True,
-                         lo=0.0, hi=1.0)
+        v = declare_all(self, PARAMS)
+        self.cfg = EmulatorConfig(model_path=v["model"], fb_hz=v["fb_hz"], tau_s=v["tau_s"],
+                                  rate_hz=v["rate_hz"], frame_id=v["frame_id"])
+        self.safety_values = {p.name: v[p.name] for p in SAFETY}
         self.emulator = Emulator(model if model is not None else self.cfg.model(),
-                                 self.cfg.rate_hz, max_input_wait_s=wait_s,
+                                 self.cfg.rate_hz, max_input_wait_s=v["max_input_wait_s"],
                                  safety=safety_from_values(self.safety_values))
         self.received = 0
         self.callback_errors = 0
         self._level_seen: dict = {}
         self.add_on_set_parameters_callback(self._on_set)
-        self._pub_pose = self.create_publisher(PoseStamped, "/stewart/platform/pose", STREAM_QOS)
-        self._pub_twist = self.create_publisher(TwistStamped, "/stewart/platform/twist",
-                                                STREAM_QOS)
-        self._pub_accel = self.create_publisher(AccelStamped, "/stewart/platform/accel",
-                                                STREAM_QOS)
-        self.create_subscription(PoseStamped, "/stewart/setpoint", self._on_setpoint, STREAM_QOS)
+        self._pub_pose = self.create_publisher(PoseStamped, POSE_TOPIC, STREAM_QOS)
+        self._pub_twist = self.create_publisher(TwistStamped, TWIST_TOPIC, STREAM_QOS)
+        self._pub_accel = self.create_publisher(AccelStamped, ACCEL_TOPIC, STREAM_QOS)
+        sub = self.create_subscription(PoseStamped, SETPOINT_TOPIC, self._on_setpoint,
+                                       STREAM_QOS)
         self.emulator.start(self._now_s())
         self._timer = self.create_timer(1.0 / self.cfg.rate_hz, self._on_tick)
         self._diag = Diagnostics(self, "stewart_emulator: emulator_node", self._diag_values,
                                  level=self._diag_level)
-        self.get_logger().info(f"emulating {self.emulator.model.describe()} at "
-                               f"{self.cfg.rate_hz:g} Hz")
+        self.get_logger().info(
+            f"emulating {self.emulator.model.describe()} at {self.cfg.rate_hz:g} Hz: "
+            f"{sub.topic_name} -> {self._pub_pose.topic_name.rsplit('/', 1)[0]}/"
+            "{pose,twist,accel}; watchdog "
+            f"{self.safety_values['watchdog_timeout_s']:g} s")
+
+    def summary(self) -> str:
+        """What the node did (for the log line at stop)."""
+        s, st = self.emulator.stats, self.emulator.safety_stats()
+        rejected = sum(self.rejected.values())
+        return (f"{s.ticks} ticks, {self.received} setpoints received ({rejected} rejected), "
+                f"{s.late_callbacks} late callbacks, {st['watchdog_trips']} watchdog trips, "
+                f"{st['envelope_breaches']} envelope breaches")
 
     @property
     def rejected(self) -> dict[str, int]:

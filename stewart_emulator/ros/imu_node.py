@@ -1,11 +1,12 @@
 """imu_node: what an IMU on the host cabin measures.
 
-Subscribes the emulated platform motion (``/stewart/platform/{pose,twist,accel}``), applies the
+Subscribes the emulated platform motion (``stewart/platform/{pose,twist,accel}``), applies the
 host motion stage (``host``: preset ``srs`` or ``none``) and the sensor profile (``profile``:
-``mpi_imu``, ``srs_imu``, ``ideal``), and publishes ``sensor_msgs/Imu`` on ``/stewart/imu/data``
+``mpi_imu``, ``srs_imu``, ``ideal``), and publishes ``sensor_msgs/Imu`` on ``stewart/imu/data``
 at ``rate_hz`` (frame ``imu_link``): specific force with gravity (+9.81 m/s^2 on z at rest) and
 body angular rate.  A profile with a raw output (``srs_imu``) also publishes
-``/stewart/imu/raw``.  Samples are computed ``input_lag_s`` behind the clock so that the
+``stewart/imu/raw``.  Topic names are relative: ``/stewart/...`` with no namespace, moved by
+``-r __ns:=/NS``.  Samples are computed ``input_lag_s`` behind the clock so that the
 platform samples they need have arrived; stamps are the time each value holds for.
 """
 
@@ -18,47 +19,68 @@ from sensor_msgs.msg import Imu
 from stewart_emulator.core.imu import VirtualImu, host_model, profile
 from stewart_emulator.core.model import Model
 from stewart_emulator.ros import conversions as cv
-from stewart_emulator.ros.node_base import STREAM_QOS, Diagnostics, declare, run_node
+from stewart_emulator.ros.node_base import STREAM_QOS, Diagnostics, Param, declare_all, run_node
+
+PLATFORM_TOPIC = "stewart/platform/{}"
+IMU_TOPIC = "stewart/imu/{}"
+
+PARAMS = (
+    Param("host", "srs", "host motion preset: srs or none", read_only=True),
+    Param("profile", "mpi_imu", "mpi_imu, srs_imu or ideal", read_only=True),
+    Param("rate_hz", 500.0, "output rate (Hz)", read_only=True, lo=1.0, hi=10000.0),
+    Param("seed", 1, "noise seed", read_only=True, lo=0, hi=2**31 - 1),
+    Param("input_lag_s", 0.005, "how far behind the clock samples are computed (s)",
+          read_only=True, lo=0.0, hi=1.0),
+    Param("frame_id", "imu_link", "IMU frame", read_only=True),
+)
 
 
 class ImuNode(Node):
+    EXECUTABLE = "imu_node"
+    PARAMS = PARAMS
+
     def __init__(self, name: str = "imu_node", host: Model | None = None, **kwargs) -> None:
         super().__init__(name, **kwargs)
-        host_name = declare(self, "host", "srs", "host motion preset: srs or none",
-                            read_only=True)
-        prof = profile(declare(self, "profile", "mpi_imu", "mpi_imu, srs_imu or ideal",
-                               read_only=True))
-        self.rate_hz = declare(self, "rate_hz", 500.0, "output rate (Hz)", read_only=True,
-                               lo=1.0, hi=10000.0)
-        seed = declare(self, "seed", 1, "noise seed", read_only=True, lo=0, hi=2**31 - 1)
-        self.input_lag_s = declare(self, "input_lag_s", 0.005,
-                                   "how far behind the clock samples are computed (s)",
-                                   read_only=True, lo=0.0, hi=1.0)
-        self.frame_id = declare(self, "frame_id", "imu_link", "IMU frame", read_only=True)
+        v = declare_all(self, PARAMS)
+        host_name, prof = v["host"], profile(v["profile"])
+        self.rate_hz, seed = v["rate_hz"], v["seed"]
+        self.input_lag_s, self.frame_id = v["input_lag_s"], v["frame_id"]
         host_m = host if host is not None else host_model(host_name)
         self.imus = {"data": VirtualImu(host_m, prof, self.rate_hz, seed)}
         if prof.has_raw:
             self.imus["raw"] = VirtualImu(host_m, prof, self.rate_hz, seed + 1, raw=True)
         self._var = (prof.accel_noise_m_s2 ** 2, prof.gyro_noise_rad_s ** 2)
-        self._pubs = {k: self.create_publisher(Imu, f"/stewart/imu/{k}", STREAM_QOS)
+        self._pubs = {k: self.create_publisher(Imu, IMU_TOPIC.format(k), STREAM_QOS)
                       for k in self.imus}
         self.published = {k: 0 for k in self.imus}
+        self.received = 0
         t0 = self._now_s() - self.input_lag_s
         for imu in self.imus.values():
             imu.start(t0)
         for kind, typ in (("pose", PoseStamped), ("twist", TwistStamped),
                           ("accel", AccelStamped)):
-            self.create_subscription(typ, f"/stewart/platform/{kind}",
+            self.create_subscription(typ, PLATFORM_TOPIC.format(kind),
                                      lambda m, k=kind: self._on_platform(k, m), STREAM_QOS)
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self._diag = Diagnostics(self, "stewart_emulator: imu_node", lambda: {
             "profile": prof.name, "host": host_m.describe(), **{
                 f"published_{k}": v for k, v in self.published.items()}})
+        self.get_logger().info(
+            f"IMU {prof.name} on host {host_m.describe()} at {self.rate_hz:g} Hz, "
+            f"{self.input_lag_s * 1e3:g} ms behind the clock, frame {self.frame_id}: "
+            f"{self.resolve_topic_name('stewart/platform')}/{{pose,twist,accel}} -> "
+            + ", ".join(p.topic_name for p in self._pubs.values()))
+
+    def summary(self) -> str:
+        """What the node did (for the log line at stop)."""
+        out = ", ".join(f"{n} {k}" for k, n in self.published.items())
+        return f"received {self.received} platform messages; published IMU samples: {out}"
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_platform(self, kind: str, msg) -> None:
+        self.received += 1
         if kind == "pose":
             t_s, vals, _ = cv.msg_to_pose(msg)
         elif kind == "twist":

@@ -1,16 +1,32 @@
-"""What every node shares: parameter declaration with descriptors, diagnostics, ``main()``."""
+"""What every node shares: its parameter table, diagnostics, and the ``main()`` of a process.
+
+Each node module lists its parameters once, as a tuple of :class:`Param`; that table declares
+them (with descriptors and ranges), answers ``--help`` without starting ROS, and is what the
+shipped parameter files ``config/params/<node>.yaml`` reproduce (a test compares them).
+
+Topic names are relative (``stewart/setpoint``), so they resolve inside the node's namespace:
+``/stewart/setpoint`` with no namespace, ``/sim2/stewart/setpoint`` under ``-r __ns:=/sim2``.
+``/diagnostics`` stays absolute, as ROS convention has it (one aggregator for the whole graph;
+each status names its node).
+"""
 
 from __future__ import annotations
 
+import signal
 import sys
-from typing import Any, Callable, Iterable
+import textwrap
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from stewart_emulator.errors import StewartError
 
@@ -19,20 +35,57 @@ from stewart_emulator.errors import StewartError
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST)
 
+#: The one absolute topic every node publishes (ROS convention: one graph-wide aggregator).
+DIAGNOSTICS_TOPIC = "/diagnostics"
+
+
+@dataclass(frozen=True)
+class Param:
+    """One node parameter: name, default (its type is the parameter's type), description,
+    whether it may change at run time, and a range for numbers (``lo``..``hi``)."""
+
+    name: str
+    default: Any
+    description: str
+    read_only: bool = False
+    lo: float | None = None
+    hi: float | None = None
+
+    def descriptor(self) -> ParameterDescriptor:
+        desc = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        if self.lo is None or self.hi is None or isinstance(self.default, bool):
+            return desc
+        if isinstance(self.default, int):
+            desc.integer_range = [IntegerRange(from_value=int(self.lo), to_value=int(self.hi),
+                                               step=0)]
+        elif isinstance(self.default, float):
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(self.lo), to_value=float(self.hi), step=0.0)]
+        return desc
+
+    def usage_line(self) -> str:
+        rng = "" if self.lo is None else f" [{self.lo:g} .. {self.hi:g}]"
+        ro = ", read-only" if self.read_only else ""
+        return f"  {self.name} (default {self.default!r}{ro}){rng}: {self.description}"
+
 
 def declare(node: Node, name: str, default: Any, description: str, *, read_only: bool = False,
             lo: float | None = None, hi: float | None = None) -> Any:
     """Declare a parameter with a descriptor (and a range for numbers); returns its value."""
-    desc = ParameterDescriptor(description=description, read_only=read_only)
-    if lo is not None and hi is not None:
-        if isinstance(default, bool):
-            pass
-        elif isinstance(default, int):
-            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
-        elif isinstance(default, float):
-            desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
-                                                            to_value=float(hi), step=0.0)]
-    return node.declare_parameter(name, default, desc).value
+    return declare_all(node, [Param(name, default, description, read_only, lo, hi)])[name]
+
+
+def declare_all(node: Node, params: Sequence[Param]) -> dict[str, Any]:
+    """Declare every parameter of a table; returns ``{name: value}`` (overrides applied)."""
+    return {p.name: node.declare_parameter(p.name, p.default, p.descriptor()).value
+            for p in params}
+
+
+def parameter_values(node: Node) -> dict[str, Any]:
+    """Every declared parameter of ``node`` and its current value (lists as lists)."""
+    names = node.list_parameters([], 0).names
+    return {n: (list(v) if isinstance(v := node.get_parameter(n).value, (list, tuple))
+                else v) for n in sorted(names)}
 
 
 def refuse(reason: str) -> SetParametersResult:
@@ -53,7 +106,7 @@ class Diagnostics:
         self._name = name
         self._values = values
         self._level = level or (lambda: (DiagnosticStatus.OK, "ok"))
-        self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._timer = node.create_timer(period_s, self.publish)
 
     def publish(self) -> None:
@@ -67,28 +120,100 @@ class Diagnostics:
         self._pub.publish(arr)
 
 
-def run_node(factory: Callable[[], Node], args: Iterable[str] | None = None) -> int:
-    """``main()`` body: init, build the node, spin until Ctrl-C, clean shutdown.
+# -- the process ----------------------------------------------------------------------------
+def wants_help(argv: Sequence[str]) -> bool:
+    """``-h`` / ``--help`` among the arguments before ``--ros-args``."""
+    argv = list(argv)
+    mine = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    return any(a in ("-h", "--help") for a in mine)
 
-    A :class:`StewartError` while building (bad parameters, unreadable model) is one line on
-    stderr and exit code 2.
+
+def usage(executable: str, doc: str | None, params: Sequence[Param]) -> str:
+    """The ``--help`` text: what the node does, how to set parameters, the parameter table."""
+    head = textwrap.dedent(doc or "").strip()
+    lines = [f"usage: {executable} [--ros-args [-p NAME:=VALUE ...] [--params-file FILE] "
+             "[-r FROM:=TO ...] [-r __ns:=/NAMESPACE]]", "", head, "",
+             f"parameters (a file that sets them all to their defaults: "
+             f"config/params/{executable}.yaml):"]
+    lines += [p.usage_line() for p in params]
+    return "\n".join(lines) + "\n"
+
+
+class _StopOnSignal:
+    """SIGINT / SIGTERM request a stop: the node is then taken down in order (no callback
+    runs after the request, publishers are destroyed before the context is shut down).
+
+    rclpy's own handler would shut the context down from another thread while a timer
+    callback may be publishing, which is where ``RCLError: publisher's context is invalid``
+    came from.  A second signal gets Python's default behaviour (force quit).
     """
-    rclpy.init(args=list(args) if args is not None else sys.argv)
-    node = None
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        for s in self.SIGNALS:
+            signal.signal(s, self._on_signal)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.received = signal.Signals(signum).name
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def run_node(factory: Callable[[], Node], args: Iterable[str] | None = None) -> int:
+    """``main()`` body: ``--help``, init, build the node, spin until a stop, clean shutdown.
+
+    The node stops on SIGINT or SIGTERM, or by itself when it has a ``done`` attribute that
+    turns true (the player at the end of its bag).  It logs its summary (``summary()``, what
+    it did) at the stop, then ``close()`` (when it has one) finishes its work, and the node
+    and the context are shut down: exit code 0.  A :class:`StewartError` or an invalid
+    parameter while building (bad value, unreadable model) is one line on stderr, exit 2.
+    """
+    argv = list(sys.argv if args is None else args)
+    if wants_help(argv):
+        name = getattr(factory, "EXECUTABLE", getattr(factory, "__name__", "node"))
+        module = sys.modules.get(getattr(factory, "__module__", ""), None)
+        print(usage(name, getattr(module, "__doc__", None), getattr(factory, "PARAMS", ())))
+        return 0
+    from stewart_emulator.ros.executors import make_executor
+
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = _StopOnSignal()
+    node = executor = None
+    reason = "shutdown"
     try:
         node = factory()
-        rclpy.spin(node)
-    except StewartError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        executor = make_executor(node.context)
+        executor.add_node(node)
+        while stop.received is None and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.1)
+        reason = stop.received or "done"
+    except (StewartError, ParameterException) as exc:
+        print(f"error: {exc}".splitlines()[0], file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        reason = "interrupted"
     finally:
-        if node is not None:
-            close = getattr(node, "close", None)
-            if callable(close):
-                close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        _teardown(node, executor, reason)
     return 0
+
+
+def _teardown(node: Node | None, executor, reason: str) -> None:
+    """Stop timers, log the summary, close, destroy the node, shut the context down."""
+    if node is not None:
+        for timer in list(node.timers):
+            timer.cancel()
+        summary = getattr(node, "summary", None)
+        if callable(summary):
+            node.get_logger().info(f"stopping ({reason}): {summary()}")
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
+        if executor is not None:
+            executor.remove_node(node)
+        node.destroy_node()
+    if executor is not None:
+        executor.shutdown()
+    if rclpy.ok():
+        rclpy.shutdown()

@@ -1,8 +1,10 @@
 """recorder_node: records topics to a rosbag2 MCAP bag (readable by rosbags and ``ros2 bag``).
 
 Parameters: ``output`` (bag directory, must not exist), ``topics`` (names to record; types are
-taken from the graph as publishers appear), ``all`` (also record every other topic that
-appears).  Messages are stored as received (serialised, log time = receive time), through
+taken from the graph as publishers appear; relative names resolve in the node's namespace, so
+the defaults are ``/stewart/...`` with no namespace and ``/NS/stewart/...`` under
+``-r __ns:=/NS``; the bag stores the resolved names), ``all`` (also record every other topic
+that appears).  Messages are stored as received (serialised, log time = receive time), through
 raw subscriptions: nothing is deserialised.  The bag is flushed every 0.5 s, so after a
 SIGKILL everything up to about the last second is readable.
 """
@@ -16,11 +18,18 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from stewart_emulator.errors import ConfigError
 from stewart_emulator.io.bag import BagWriter
-from stewart_emulator.ros.node_base import Diagnostics, declare, run_node
+from stewart_emulator.ros.node_base import (
+    DIAGNOSTICS_TOPIC, Diagnostics, Param, declare_all, run_node)
 
-DEFAULT_TOPICS = ["/stewart/setpoint", "/stewart/platform/pose", "/stewart/platform/twist",
-                  "/stewart/platform/accel", "/stewart/imu/data", "/stewart/imu/raw",
-                  "/diagnostics"]
+DEFAULT_TOPICS = ["stewart/setpoint", "stewart/platform/pose", "stewart/platform/twist",
+                  "stewart/platform/accel", "stewart/imu/data", "stewart/imu/raw",
+                  DIAGNOSTICS_TOPIC]
+PARAMS = (
+    Param("output", "", "bag directory to create (required)", read_only=True),
+    Param("topics", DEFAULT_TOPICS, "topics to record (relative: in the node's namespace)",
+          read_only=True),
+    Param("all", False, "record every topic that appears", read_only=True),
+)
 RECORD_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST)
 
@@ -35,16 +44,19 @@ def message_class(type_name: str):
 
 
 class RecorderNode(Node):
+    EXECUTABLE = "recorder_node"
+    PARAMS = PARAMS
+
     def __init__(self, name: str = "recorder_node", **kwargs) -> None:
         super().__init__(name, **kwargs)
-        out = declare(self, "output", "", "bag directory to create", read_only=True)
-        self.wanted = list(declare(self, "topics", DEFAULT_TOPICS, "topics to record",
-                                   read_only=True))
-        self.record_all = declare(self, "all", False, "record every topic that appears",
-                                  read_only=True)
+        v = declare_all(self, PARAMS)
+        out, self.record_all = v["output"], v["all"]
+        #: fully qualified names to record (namespace and remapping applied)
+        self.wanted = [self.resolve_topic_name(t) for t in v["topics"]]
         if not out:
             raise ConfigError("recorder_node needs an 'output' bag directory")
         self.writer = BagWriter(out)
+        self.output = out
         self.received: dict[str, int] = {}
         self._subs = {}
         self._closed = False
@@ -52,6 +64,14 @@ class RecorderNode(Node):
         self._timer = self.create_timer(0.2, self._discover)
         self._diag = Diagnostics(self, "stewart_emulator: recorder_node",
                                  lambda: {f"recorded {k}": v for k, v in self.received.items()})
+        self.get_logger().info(f"recording to {out}: {', '.join(self.wanted)}"
+                               + (" and every other topic" if self.record_all else ""))
+
+    def summary(self) -> str:
+        """What the node did (for the log line at stop)."""
+        n = sum(self.received.values())
+        per = ", ".join(f"{t} {c}" for t, c in sorted(self.received.items())) or "no topic seen"
+        return f"recorded {n} messages to {self.output} ({per})"
 
     @property
     def subscribed(self) -> set[str]:
