@@ -6,10 +6,7 @@ Each figure is measured in the same run as its baseline: the machine is shared a
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -152,44 +149,15 @@ def ros_loop_figures(duration_s: float) -> dict[str, float]:
     }
 
 
-def bag_load_figures(n_msgs: int) -> dict[str, float]:
-    """Bag -> numpy time series, beside rosbags' own deserialise of the same bag."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
+def bag_load_figures(quick: bool) -> dict[str, float]:
+    """Bag figures (read paths, writer, loss at a kill): :mod:`stewart_emulator.bench.bags`."""
+    from stewart_emulator.bench.bags import bag_figures
 
-    from stewart_emulator.io.bag import BagWriter, read_topics
-
-    tmp = Path(tempfile.mkdtemp(prefix="stewart_bench_"))
-    try:
-        bag = tmp / "bag"
-        stamps = 1_700_000_000_000_000_000 + np.arange(n_msgs // 2, dtype=np.int64) * 2_000_000
-        vals = np.random.default_rng(0).normal(size=(len(stamps), 6)) * 0.01
-        imu = np.concatenate([vals, np.tile([0, 0, 0, 1.0], (len(stamps), 1))], axis=1)
-        with BagWriter(bag) as w:
-            w.write_series("/stewart/platform/pose", "geometry_msgs/msg/PoseStamped", stamps,
-                           vals, "platform_neutral")
-            w.write_series("/stewart/imu/data", "sensor_msgs/msg/Imu", stamps, imu, "imu_link")
-        n = 2 * len(stamps)
-        t0 = time.perf_counter()
-        read_topics(bag, ["/stewart/platform/pose", "/stewart/imu/data"])
-        ours = n / (time.perf_counter() - t0)
-        ts = get_typestore(Stores.ROS2_JAZZY)
-        t0 = time.perf_counter()
-        with AnyReader([bag], default_typestore=ts) as r:
-            k = sum(1 for c, _, raw in r.messages() if r.deserialize(raw, c.msgtype))
-        theirs = k / (time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        with AnyReader([bag], default_typestore=ts) as r:
-            k = sum(1 for _ in r.messages())
-        raw_rate = k / (time.perf_counter() - t0)
-        return {"bag_load_msgs_per_s": ours, "rosbags_deserialize_msgs_per_s": theirs,
-                "rosbags_raw_read_msgs_per_s": raw_rate, "bag_msgs": float(n)}
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    return bag_figures(quick)
 
 
 def run(quick: bool) -> dict[str, float]:
     out = model_step_us(5000 if quick else 20000)
     out.update(ros_loop_figures(3.0 if quick else 10.0))
-    out.update(bag_load_figures(60000 if quick else 300000))
+    out.update(bag_load_figures(quick))
     return out
