@@ -753,37 +753,28 @@ def compensate(setpoint: TimeSeries, pose: TimeSeries, imu: TimeSeries, target: 
 def _predict(setpoint, imu, dof, host: HostFit, comp: Compensation, target: Model,
              sensor: Model, period_s) -> DofResult:
     cabin = cabin_df(setpoint, imu, dof, sensor, period_s)
-    f = host.freq_hz
+    keep = np.array([np.min(np.abs(cabin.freq_hz - fk)) < 1e-6 for fk in host.freq_hz])
+    if not np.any(keep):
+        raise CompensationError(f"{dof}: the setpoint and the pose share no excited line")
+    f = host.freq_hz[keep]
     t = target.frequency_response(f, dof)
-    before_h = _at(cabin, f)
+    idx = [int(np.argmin(np.abs(cabin.freq_hz - fk))) for fk in f]
+    before_h = cabin.response[idx]
     e_new = comp.response(target, f)
-    after_h = host.measured * e_new
-    before = _line_fidelity(f, before_h, t)
-    after = _line_fidelity(f, after_h, t)
-    sig_b = _df_sigma(cabin, f)
-    err_b = target_error(before_h, sig_b, t)
-    err_a = target_error(after_h, host.sigma * np.abs(e_new), t)
-    after_df = describing_function_scaled(cabin, None, replace_response=(f, after_h,
-                                          host.sigma * np.abs(e_new)))
-    return DofResult(host, comp, before, after, err_b, err_a, cabin, after_df)
+    after_h = host.measured[keep] * e_new
+    sig_a = host.sigma[keep] * np.abs(e_new)
+    err_b = target_error(before_h, _df_sigma(cabin)[idx], t)
+    err_a = target_error(after_h, sig_a, t)
+    after_df = describing_function_scaled(cabin, None, replace_response=(f, after_h, sig_a))
+    return DofResult(host, comp, _line_fidelity(f, before_h, t), _line_fidelity(f, after_h, t),
+                     err_b, err_a, cabin, after_df)
 
 
-def _at(df: DescribingFunction, f: np.ndarray) -> np.ndarray:
-    idx = [int(np.argmin(np.abs(df.freq_hz - fk))) for fk in f]
-    if np.max(np.abs(df.freq_hz[idx] - f)) > 1e-6:
-        raise CompensationError(f"{df.dof}: the setpoint and pose lines differ")
-    return df.response[idx]
-
-
-def _df_sigma(df: DescribingFunction, f: np.ndarray | None = None) -> np.ndarray:
+def _df_sigma(df: DescribingFunction) -> np.ndarray:
+    """Standard error of each line's complex response (gain units)."""
     if df.gain_se is not None and df.phase_se_deg is not None:
-        s = np.hypot(df.gain_se, np.radians(df.phase_se_deg) * df.gain)
-    else:
-        s = (df.gain_ci95[:, 1] - df.gain_ci95[:, 0]) / (2 * 1.96)
-    if f is None:
-        return s
-    idx = [int(np.argmin(np.abs(df.freq_hz - fk))) for fk in f]
-    return s[idx]
+        return np.hypot(df.gain_se, np.radians(df.phase_se_deg) * df.gain)
+    return (df.gain_ci95[:, 1] - df.gain_ci95[:, 0]) / (2 * 1.96)
 
 
 # --- measured fidelity -----------------------------------------------------------------------

@@ -43,8 +43,31 @@ SCENARIO = {
 GAIN_TOL_DB = {"heave": 0.5, "pitch": 1.0}
 
 
+#: A run whose recorded streams stop for longer than this (s) was stalled by the machine
+#: (seconds-long freezes of the whole process under CPU contention were seen on the shared
+#: 2-core VM); such a run is no measurement of the compensation and is repeated once.
+MAX_GAP_S = 0.3
+
+
 def _series(bag):
     return (read_topic(bag, "/stewart/setpoint"), read_topic(bag, "/stewart/imu/data"))
+
+
+def _largest_gap_s(bag) -> float:
+    import numpy as np
+
+    return max(float(np.max(np.diff(read_topic(bag, t).t_s))) for t in (
+        "/stewart/setpoint", "/stewart/platform/pose", "/stewart/imu/data"))
+
+
+def _run(scenario, out, model=None):
+    """The pipeline, repeated once when the process was frozen during the run."""
+    bag = run_pipeline(str(scenario), out, model_path=model)
+    if _largest_gap_s(bag) > MAX_GAP_S:
+        bag = run_pipeline(str(scenario), out, model_path=model)
+    gap = _largest_gap_s(bag)
+    assert gap <= MAX_GAP_S, f"the pipeline stalled for {gap:.2f} s twice (CPU contention)"
+    return bag
 
 
 def test_compensated_host_moves_like_eq9(tmp_path):
@@ -52,7 +75,7 @@ def test_compensated_host_moves_like_eq9(tmp_path):
     sc.write_text(yaml.safe_dump(SCENARIO, sort_keys=False))
     target = tmp_path / "target.yaml"
     TARGET.save(target)
-    bag1 = run_pipeline(str(sc), tmp_path / "before")
+    bag1 = _run(sc, tmp_path / "before")
     emu = tmp_path / "emulator.yaml"
     rc = main(["compensate", str(bag1), "--target", str(target), "--sensor", "ideal",
                "--write-model", str(emu), "--json", str(tmp_path / "c.json")])
@@ -64,7 +87,7 @@ def test_compensated_host_moves_like_eq9(tmp_path):
         assert lo - 0.003 < 0.022 < hi + 0.003, (d, r["host"])
         assert abs(r["host"]["modes"][0]["freq_hz"] - 12.0) < 1.5, (d, r["host"])
         assert r["error_vs_target"]["ratio"] > 5, (d, r["error_vs_target"])
-    bag2 = run_pipeline(str(sc), tmp_path / "after", model_path=str(emu))
+    bag2 = _run(sc, tmp_path / "after", str(emu))
     sensor = PROFILES["ideal"].model()
     for d in ("heave", "pitch"):
         before = fidelity(*_series(bag1), d, TARGET, sensor, "before")
