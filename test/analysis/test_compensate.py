@@ -225,3 +225,30 @@ def test_live_model_change_has_no_jump():
     assert emu.stats.model_errors == 0
     a, _ = _swap_run(0.0)
     assert _steps(a)[2][0] > 20 * acc0
+
+
+def test_live_node_takes_the_compensated_model(tmp_path):
+    """emulator_node's ``model`` parameter loads a compensated model (with a notch) at run
+    time; the node keeps ticking, with no model error."""
+    from rclpy.parameter import Parameter
+
+    from stewart_emulator.ros.emulator_node import EmulatorNode
+    from test.ros.helpers import ros_context, spin_for
+
+    comp = tmp_path / "emu.yaml"
+    Model.from_dict({"name": "c", "blocks": [
+        {"effect": "platform_filter", "fb_hz": 5.0},
+        {"effect": "notch", "freq_hz": 12.0, "damping": 0.2, "pole_freq_hz": 16.5,
+         "pole_damping": 0.65, "dofs": ["heave"]},
+        {"effect": "delay", "tau_s": 0.01}]}).save(comp)
+    with ros_context() as (ctx, ex, add):
+        node = add(EmulatorNode(context=ctx, model=TARGET))
+        spin_for(ex, 0.3)
+        res = node.set_parameters([Parameter("model", value=str(comp))])
+        assert res[0].successful, res[0].reason
+        ticks = node.emulator.stats.ticks
+        spin_for(ex, 0.8)
+        assert node.emulator.model.find("notch", "heave") is not None
+        assert node.emulator.stats.model_changes == 1
+        assert node.emulator.stats.model_errors == 0
+        assert node.emulator.stats.ticks > ticks
