@@ -22,13 +22,67 @@ import numpy as np
 from stewart_emulator.core.dofs import DOFS, dof_index, is_rotation
 from stewart_emulator.errors import SignalError
 
-#: Line numbers k (frequency k / 10 s) of the two paper-like multisines: 5 and 6 pairs, odd
-#: and prime so that third harmonics never fall on an excited line; highest line 7.1 Hz.
+#: Line numbers k (frequency k / 10 s) of the shipped multisines, highest line 7.1 Hz.  Each set
+#: is *clean to third order*: no second- or third-order intermodulation product of its own
+#: excited lines (``+-a +- b``, ``+-a +- b +- c``, repeats included, the trivial ``a + b - b``
+#: excepted) falls on one of its excited lines, so the output at the excited lines is the linear
+#: response plus at most 4th-order distortion, and distortion shows up on the non-excited
+#: (detection) lines, apart from it (:func:`intermodulation_hits`; test_signals_frames checks it).
+#: ``paper_a``/``paper_b``: two separate multisines of 5 and 6 pairs, as in the paper (Section
+#: IV.A), to be played one after the other; ``combined``: one multisine of 8 lines over the same
+#: band (the default).  Eleven lines in one 10 s period cannot be clean: a set whose pairwise
+#: sums are all distinct (needed against ``a + b - c``) has a span of at least 72 with 11 lines
+#: (the optimal Golomb ruler), and lines 1-71 span 70.
 LINES_PAPER_A: tuple[int, ...] = (1, 7, 17, 37, 59)
-LINES_PAPER_B: tuple[int, ...] = (5, 13, 23, 29, 47, 71)
-LINES_COMBINED: tuple[int, ...] = tuple(sorted(LINES_PAPER_A + LINES_PAPER_B))
+LINES_PAPER_B: tuple[int, ...] = (3, 5, 12, 26, 46, 71)
+LINES_COMBINED: tuple[int, ...] = (1, 4, 11, 25, 34, 52, 65, 71)
 LINE_SETS: dict[str, tuple[int, ...]] = {
     "paper_a": LINES_PAPER_A, "paper_b": LINES_PAPER_B, "combined": LINES_COMBINED}
+
+
+def intermodulation_products(lines: Sequence[int], max_order: int = 3) -> dict[int, set]:
+    """Where the intermodulation products of ``lines`` fall (whole line numbers).
+
+    Parameters
+    ----------
+    lines : sequence of int
+        Excited line numbers (harmonics of the period).
+    max_order : int
+        Highest order considered (2 or 3).
+
+    Returns
+    -------
+    dict
+        ``{line: {(k1, k2[, k3]) signed terms, ...}}`` for every non-negative line reached by a
+        product ``+-k1 +- k2 [+- k3]`` (repeats allowed), the trivial third-order products
+        that contain ``k`` and ``-k`` (which fall back on the excited line ``k3`` itself and are
+        part of its linear response) left out.
+    """
+    ks = sorted(int(k) for k in lines)
+    out: dict[int, set] = {}
+    terms = [s * k for k in ks for s in (1, -1)]
+    for order in range(2, max_order + 1):
+        for combo in _multisets(terms, order):
+            if any(combo[i] == -combo[j] for i in range(order) for j in range(i + 1, order)):
+                continue
+            v = sum(combo)
+            if v >= 0:
+                out.setdefault(v, set()).add(combo)
+    return out
+
+
+def _multisets(items: list[int], r: int):
+    """All multisets of size ``r`` from ``items`` (as sorted tuples)."""
+    import itertools
+
+    return itertools.combinations_with_replacement(sorted(items), r)
+
+
+def intermodulation_hits(lines: Sequence[int], max_order: int = 3) -> dict[int, set]:
+    """The excited lines hit by a product of :func:`intermodulation_products` (empty: clean)."""
+    prods = intermodulation_products(lines, max_order)
+    return {k: prods[k] for k in sorted(set(int(x) for x in lines)) if k in prods}
+
 
 #: Largest acceleration amplitude per line (paper: up to 0.2 m/s^2 and 1.0 rad/s^2).
 ACCEL_AMP_MAX = {"translation": 0.2, "rotation": 1.0}

@@ -36,7 +36,7 @@ def test_signals_start_and_end_at_rest():
 def test_unperformable_signals_are_refused():
     with pytest.raises(SignalError, match="outside the MPI platform range"):
         check_performable(Step("heave", 0.3))
-    with pytest.raises(SignalError, match="acceleration"):
+    with pytest.raises(SignalError, match="acceleration|velocity"):
         check_performable(default_multisine("surge", scale=4.0))
     with pytest.raises(SignalError, match="whole multiple"):
         signal_from_dict({"type": "multisine", "dof": "heave", "freq_hz": [0.123],
@@ -75,3 +75,59 @@ def test_euler_quaternion_round_trip_and_rates():
     x = np.arange(6.0)
     assert np.allclose(frames.aerospace_to_rep103(frames.aerospace_to_rep103(x)), x)
     assert frames.aerospace_to_rep103(x)[2] == -2.0
+
+
+# --- intermodulation design of the shipped multisines (issue 13) ------------------------------
+
+from stewart_emulator.core.dofs import DOFS  # noqa: E402
+from stewart_emulator.core.signals import (  # noqa: E402
+    LINE_SETS, default_multisine, intermodulation_hits, intermodulation_products)
+
+
+@pytest.mark.parametrize("name", sorted(LINE_SETS))
+def test_shipped_line_sets_are_clean_to_third_order(name):
+    """No second- or third-order product of a shipped multisine's lines hits an excited line."""
+    assert intermodulation_hits(LINE_SETS[name], max_order=3) == {}
+
+
+@pytest.mark.parametrize("dof", DOFS)
+def test_default_multisine_is_clean_in_the_papers_band(dof):
+    sig = default_multisine(dof)
+    ks = [round(f * sig.period_s) for f in sig.freq_hz]
+    assert intermodulation_hits(ks) == {}
+    assert max(sig.freq_hz) == pytest.approx(7.1) and min(sig.freq_hz) == pytest.approx(0.1)
+    cap = 1.0 if dof in ("roll", "pitch", "yaw") else 0.2
+    assert max(sig.accel_amp) <= cap + 1e-12
+
+
+def test_the_old_eleven_line_set_was_not_clean():
+    """The check can fail: the former combined set has 7 + 7 - 1 = 13 on an excited line."""
+    hits = intermodulation_hits((1, 5, 7, 13, 17, 23, 29, 37, 47, 59, 71))
+    assert (-1, 7, 7) in hits[13]
+
+
+def _line_coefs(y: np.ndarray, ks) -> np.ndarray:
+    n = y.shape[0]
+    return 2.0 * np.fft.rfft(y)[list(ks)] / n
+
+
+@pytest.mark.parametrize("name", sorted(LINE_SETS))
+def test_power_series_distortion_stays_off_the_excited_lines(name):
+    """Numeric against analytic: through y = x^2 nothing reaches an excited line; through x^3
+    only the trivial products do, whose value is known in closed form
+    (A_k e^{j phi_k} (3/4 A_k^2 + 3/2 sum_{j != k} A_j^2)); the detection lines get the rest."""
+    ks = np.array(LINE_SETS[name])
+    rng = np.random.default_rng(3)
+    amp = rng.uniform(0.5, 1.5, ks.size)
+    ph = rng.uniform(-np.pi, np.pi, ks.size)
+    n = 2048  # one period, well above 3 x the top line
+    t = np.arange(n) / n
+    x = (amp[None, :] * np.cos(2 * np.pi * ks[None, :] * t[:, None] + ph[None, :])).sum(axis=1)
+    c2 = _line_coefs(x**2, ks)
+    assert np.max(np.abs(c2)) < 1e-9
+    c3 = _line_coefs(x**3, ks)
+    trivial = amp * np.exp(1j * ph) * (0.75 * amp**2 + 1.5 * (np.sum(amp**2) - amp**2))
+    assert np.max(np.abs(c3 - trivial)) < 1e-9
+    detect = sorted(k for k in intermodulation_products(ks) if k not in set(ks.tolist()))
+    power = np.abs(_line_coefs(x**2 + x**3, detect))
+    assert np.sum(power > 1e-3) >= 0.5 * len(detect)  # the distortion is there, and measurable
