@@ -79,13 +79,15 @@ class RecoveryReport:
 
     def text(self) -> str:
         """Two or three lines: what was kept, what was lost, where the recording ends."""
-        lines = [f"recovered {self.messages} messages on {len(self.counts)} topics "
-                 f"({self.duration_s:.3f} s, {self.chunks_ok + self.chunks_partial} chunks) "
-                 f"from {self.source} into {self.output}"]
+        lines = [f"recovered {_n(self.messages, 'message')} on "
+                 f"{_n(len(self.counts), 'topic')} ({self.duration_s:.3f} s, "
+                 f"{_n(self.chunks_ok + self.chunks_partial, 'chunk')}) from {self.source} "
+                 f"into {self.output}"]
         if self.lost_messages or self.chunks_partial or self.chunks_damaged:
             about = "about " if self.lost_is_estimate else ""
-            lines.append(f"lost {about}{self.lost_messages} messages: {self.lost_s:.3f} s in "
-                         f"{self.chunks_partial} cut and {self.chunks_damaged} damaged chunks")
+            lines.append(f"lost {about}{_n(self.lost_messages, 'message')}: "
+                         f"{self.lost_s:.3f} s in {self.chunks_partial} cut and "
+                         f"{_n(self.chunks_damaged, 'damaged chunk')}")
         else:
             lines.append("lost: no complete record of the input")
         if not self.had_footer:
@@ -94,6 +96,10 @@ class RecoveryReport:
                          "the last complete record); what the recorder still held in memory "
                          "then never reached the file")
         return "\n".join(lines)
+
+
+def _n(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
 def _metadata_count(src: BagSource) -> int:

@@ -20,6 +20,7 @@ from stewart_emulator.errors import BagFormatError
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
+ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
 
 #: Storage identifiers (as in ``metadata.yaml``) this package reads, and ``rosbag1``.
 STORAGES = ("mcap", "sqlite3", "rosbag1")
@@ -87,6 +88,9 @@ def _sniff(path: Path) -> str:
     if found is None and claimed is not None:
         raise BagFormatError(f"{path} is not {_STORAGE_NAMES[claimed]} "
                              f"({'empty file' if not head else 'bad magic'})")
+    if found is None and head.startswith(ZSTD_MAGIC):
+        raise BagFormatError(f"{path} is a zstd-compressed storage file: open its bag "
+                             "directory (the one with metadata.yaml)")
     if found is None or (claimed is not None and found != claimed):
         raise BagFormatError(f"{path} is not a bag (neither MCAP, sqlite3 nor ROS 1 .bag)")
     return found

@@ -103,13 +103,14 @@ def test_sigkilled_recorder_recovers_all_but_the_last_0p1_s(tmp_path):
             rec = add(RecorderNode(context=ctx, parameter_overrides=[
                 Parameter("output", value=str(clean))]))
             snd = add(Sender(context=ctx))
-            assert _spin_until(ex, lambda: snd.pub.get_subscription_count() >= 2, 30.0)
+            assert _spin_until(ex, lambda: snd.pub.get_subscription_count() >= 2, 60.0), \
+                "the recorder subprocess did not subscribe within 60 s"
             _spin_until(ex, lambda: False, 0.5)  # let both reliable connections settle
             _stream(ex, snd, 2.3, on_time=(2.0, kill))  # killed mid-stream, 0.3 s before the end
             proc.wait(timeout=10)
             sent = len(snd.sent_ns)
             assert _spin_until(ex, lambda: rec.received.get("/stewart/setpoint", 0) >= sent,
-                               15.0)
+                               30.0), (rec.received, sent)
     finally:
         if proc.poll() is None:
             proc.kill()

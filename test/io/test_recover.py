@@ -25,8 +25,7 @@ N = 6000
 def rosbags_counts(bag: Path) -> dict[str, int]:
     """Messages per topic as rosbags reads (and deserialises) them."""
     counts: dict[str, int] = {}
-    paths = [bag] if bag.suffix != ".bag" else [bag]
-    with AnyReader(paths, default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
         for c, _, raw in r.messages():
             r.deserialize(raw, c.msgtype)
             counts[c.topic] = counts.get(c.topic, 0) + 1
