@@ -8,6 +8,11 @@ flows from setpoint to measured output.  Every block
 * steps in time through a :class:`BlockState`, carrying position, velocity and acceleration so
   that the emulated platform's rates come from filter states, never from differencing.
 
+What the diagnosis (:mod:`stewart_emulator.analysis.diagnosis`) knows of an effect lives on its
+class too: how it is offered as a missing effect (:attr:`Block.offer`), where its fit starts
+(:meth:`Block.diagnosis_starts`), when a fitted block is physically plausible
+(:meth:`Block.plausible`) and the sentence of evidence it prints (:meth:`Block.evidence`).
+
 Adding an effect = one module in :mod:`stewart_emulator.core.effects` + one registry line in
 :mod:`stewart_emulator.core.registry` + tests.
 """
@@ -81,6 +86,32 @@ class BlockState:
         """Take over the state of a same-kind block so that a parameter change has no jump."""
 
 
+#: Corner frequencies must lie within [lowest line / BAND, highest line * BAND] to be seen.
+BAND = 2.5
+
+
+@dataclass(frozen=True)
+class DiagnosisContext:
+    """What an effect needs to know of a measurement to be proposed, started and judged.
+
+    Attributes
+    ----------
+    dof : the driven DOF.
+    band_hz : lowest and highest measured line (Hz).
+    amplitude : RMS position amplitude of the driven input's lines (m or rad).
+    peak_speed : largest speed of the driven setpoint (m/s or rad/s).
+    old : the block being re-fitted (a refit), else None.
+    to : the DOF a two-DOF block feeds (cross effects), else None.
+    """
+
+    dof: str
+    band_hz: tuple[float, float]
+    amplitude: float = 0.0
+    peak_speed: float = 0.0
+    old: "Block | None" = None
+    to: str | None = None
+
+
 class Block:
     """Base class of all effect blocks. Instances are immutable; state lives in a BlockState."""
 
@@ -89,6 +120,18 @@ class Block:
     PARAMS: ClassVar[Mapping[str, ParamSpec]] = {}
     DEFAULTS: ClassVar[Mapping[str, float]] = {}
     summary: ClassVar[str] = ""
+    #: How the diagnosis offers the effect as a missing one: ``"linear"`` (its response
+    #: multiplies the model's), ``"nonlinear"`` (run in the time domain), ``"cross"`` (a
+    #: two-DOF block), ``""`` (never added: e.g. a compensation block; it may still be
+    #: re-fitted where a model has it).
+    offer: ClassVar[str] = ""
+    #: Parameters that are corner frequencies (Hz): they must lie in the measured band.
+    CORNERS: ClassVar[tuple[str, ...]] = ()
+    #: The effect puts power between the test lines (a sample-and-hold's images): the
+    #: diagnosis refutes it where the measurement shows none.
+    offline_signature: ClassVar[bool] = False
+    #: Effect of a simpler candidate this one extends (it must beat that one too).
+    nests: ClassVar[str | None] = None
 
     def __init__(self, dofs: Sequence[str] | None = None, **params: Any) -> None:
         unknown = sorted(set(params) - set(self.PARAMS))
@@ -157,6 +200,30 @@ class Block:
     def __hash__(self) -> int:
         return hash((self.effect, tuple(sorted(self._params.items())), self.dofs))
 
+    # -- what the diagnosis knows -----------------------------------------------------------
+    @classmethod
+    def diagnosis_variants(cls, ctx: DiagnosisContext) -> list[dict[str, float]]:
+        """Parameters held fixed, one mapping per candidate offered (e.g. a filter order)."""
+        return [{}]
+
+    @classmethod
+    def diagnosis_starts(cls, ctx: DiagnosisContext) -> dict[str, tuple[float, ...]]:
+        """Start values of the fitted parameters: the spec's guess, and a quarter and four
+        times it on a log scale."""
+        return {n: _spec_starts(s) for n, s in cls.PARAMS.items() if not s.integer}
+
+    def plausible(self, ctx: DiagnosisContext) -> bool:
+        """Whether the fitted block shows its own signature in the measured band (a block
+        that only mimics another one there is never the verdict): by default, every corner
+        frequency lies within :data:`BAND` of the measured lines."""
+        lo, hi = ctx.band_hz
+        return all(lo / BAND <= getattr(self, n) <= hi * BAND for n in self.CORNERS)
+
+    def evidence(self, ctx: DiagnosisContext) -> str:
+        """One sentence of evidence for this (fitted) block."""
+        vals = ", ".join(f"{k} = {v:.4g}" for k, v in self.params.items())
+        return f"the residual has the shape of {self.summary or self.effect} ({vals})"
+
     # -- behaviour ------------------------------------------------------------------------
     @property
     def delay_s(self) -> float:
@@ -191,6 +258,13 @@ class Block:
             p, v, a = st.step(pos[i], vel[i], acc[i])
             out[0][i], out[1][i], out[2][i] = p, v, a
         return out[0], out[1], out[2]
+
+
+def _spec_starts(spec: ParamSpec, guess: float | None = None) -> tuple[float, ...]:
+    g = guess if guess is not None else (spec.guess if spec.guess is not None else 1.0)
+    if spec.log:
+        return tuple(v for v in (g / 4, g, g * 4) if spec.lo < v < spec.hi) or (g,)
+    return (g,)
 
 
 # --- linear blocks -------------------------------------------------------------------------

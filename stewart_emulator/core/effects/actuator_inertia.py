@@ -29,6 +29,18 @@ class ActuatorInertia(LinearBlock):
                                 doc="actuator moving mass over cabin mass"),
     }
 
+    offer = "linear"
+    CORNERS = ("freq_hz",)
+
+    @classmethod
+    def diagnosis_starts(cls, ctx):
+        return {"freq_hz": (5.0, 10.0), "damping": (0.5,), "mass_ratio": (0.3, 1.0)}
+
+    def evidence(self, ctx):
+        low = self.freq_hz / math.sqrt(1 + self.mass_ratio)
+        return (f"a mode lowered to {low:.2f} Hz with first-order roll-off: actuator mass "
+                f"ratio {self.mass_ratio:.2f} on a {self.freq_hz:.2f} Hz servo")
+
     def lowered_mode_hz(self) -> float:
         """Natural frequency of the loaded servo (Hz)."""
         return self.freq_hz / math.sqrt(1.0 + self.mass_ratio)

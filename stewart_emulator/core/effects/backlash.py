@@ -84,6 +84,16 @@ class Backlash(Block):
     PARAMS = {"width": ParamSpec("m or rad", lo=0.0, hi=1.0, guess=0.002,
                                  doc="total width of the play")}
 
+    offer = "nonlinear"
+
+    @classmethod
+    def diagnosis_starts(cls, ctx):
+        return {"width": tuple(ctx.amplitude * np.geomspace(0.01, 1.0, 9))}
+
+    def evidence(self, ctx):
+        return (f"amplitude-dependent gain loss and lag with flat-topped odd harmonics: play "
+                f"of {self.width:.4g}")
+
     def new_state(self, dt_s, pos0):
         return BacklashState(0.5 * self.width, dt_s, np.asarray(pos0, dtype=float))
 

@@ -39,6 +39,11 @@ class Bias(Block):
     PARAMS = {"offset_m": ParamSpec("m or rad", lo=-1.0, hi=1.0, guess=0.0,
                                     doc="constant offset added to the output")}
 
+    def evidence(self, ctx):
+        unit = "mrad" if ctx.dof in ("roll", "pitch", "yaw") else "mm"
+        return (f"the output's mean sits {1e3 * self.offset_m:+.2f} {unit} from the model's "
+                f"at every period while the lines agree: a static bias or sag")
+
     def frequency_response(self, freq_hz, amplitude=None, dof=None):
         return np.ones(np.shape(freq_hz), dtype=complex)
 

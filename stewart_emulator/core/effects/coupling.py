@@ -82,5 +82,11 @@ class Coupling(CrossBlock):
     PARAMS = {"k": ParamSpec("to-unit per from-unit", lo=-10.0, hi=10.0, guess=0.0,
                              doc="coupling gain")}
 
+    offer = "cross"
+
+    def evidence(self, ctx):
+        return (f"{ctx.to} responds at the {ctx.dof} lines with {self.k:.4g} of the driven "
+                f"response: cross-axis coupling")
+
     def matrix(self):
         return np.array([[1.0, 0.0], [self.k, 1.0]])

@@ -16,6 +16,13 @@ class Delay(DelayLike):
     summary = "pure transport delay"
     PARAMS = {"tau_s": ParamSpec("s", lo=0.0, hi=10.0, guess=0.02, doc="delay")}
 
+    offer = "linear"
+
+    def evidence(self, ctx):
+        extra = self.tau_s - (ctx.old.tau_s if ctx.old is not None else 0.0)
+        return (f"phase lag grows linearly with frequency: {1e3 * extra:+.1f} ms of "
+                f"unmodelled delay")
+
     @property
     def delay_s(self) -> float:
         return self.tau_s

@@ -90,6 +90,24 @@ class Friction(Block):
     }
     DEFAULTS = {"freq_hz": 10.0, "damping": 0.7}
 
+    offer = "nonlinear"
+    CORNERS = ("freq_hz",)
+    nests = "resonance"
+
+    @classmethod
+    def diagnosis_variants(cls, ctx):
+        return [{"damping": 0.7}]
+
+    @classmethod
+    def diagnosis_starts(cls, ctx):
+        return {"freq_hz": (6.0,),
+                "coulomb": tuple(ctx.amplitude * (2 * math.pi * 6.0) ** 2
+                                 * np.geomspace(0.01, 0.5, 4))}
+
+    def evidence(self, ctx):
+        return (f"small-amplitude lines stick and odd harmonics appear: Coulomb friction "
+                f"{self.coulomb:.3g} on a {self.freq_hz:.2f} Hz servo")
+
     def new_state(self, dt_s, pos0):
         return FrictionState(self, dt_s, np.asarray(pos0, dtype=float))
 

@@ -14,6 +14,12 @@ class Gain(LinearBlock):
     summary = "static gain (scale or calibration error)"
     PARAMS = {"k": ParamSpec("-", lo=-100.0, hi=100.0, guess=1.0, doc="gain")}
 
+    offer = "linear"
+
+    def evidence(self, ctx):
+        return (f"magnitude off by a constant factor {self.k:.3f} at every line, phase "
+                f"unchanged")
+
     def state_space(self):
         return np.zeros((0, 0)), np.zeros(0), np.zeros(0), self.k
 

@@ -91,6 +91,16 @@ class Hysteresis(Block):
     PARAMS = {"width": ParamSpec("m or rad", lo=0.0, hi=1.0, guess=0.002,
                                  doc="loop width at large amplitude")}
 
+    offer = "nonlinear"
+
+    @classmethod
+    def diagnosis_starts(cls, ctx):
+        return {"width": tuple(ctx.amplitude * np.geomspace(0.01, 1.0, 9))}
+
+    def evidence(self, ctx):
+        return (f"a lag that shrinks with amplitude and slightly raised gain: hysteresis loop "
+                f"of {self.width:.4g}")
+
     def new_state(self, dt_s, pos0):
         return HysteresisState(self.width, dt_s, np.asarray(pos0, dtype=float))
 

@@ -24,6 +24,12 @@ class LeverArm(CrossBlock):
     summary = "IMU lever arm: angular acceleration read as linear (dofs [rotation, translation])"
     PARAMS = {"r_m": ParamSpec("m/rad", lo=-5.0, hi=5.0, guess=0.0, doc="signed lever arm")}
 
+    offer = "cross"
+
+    def evidence(self, ctx):
+        return (f"{ctx.to} acceleration follows {ctx.dof} angular acceleration: IMU lever "
+                f"arm {self.r_m:.3f} m")
+
     def _validate_kinds(self) -> None:
         if not (is_rotation(self.dofs[0]) and not is_rotation(self.dofs[1])):
             raise ConfigError("lever_arm.dofs must be [rotation, translation], got "

@@ -23,6 +23,17 @@ class Lowpass(LinearBlock):
     }
     DEFAULTS = {"order": 1}
 
+    offer = "linear"
+    CORNERS = ("fc_hz",)
+
+    @classmethod
+    def diagnosis_variants(cls, ctx):
+        return [{"order": 1}, {"order": 2}]
+
+    def evidence(self, ctx):
+        return (f"extra roll-off and phase lag rising towards {self.fc_hz:.2f} Hz: an "
+                f"unmodelled low-pass")
+
     def _validate(self) -> None:
         if self.order not in (1, 2):
             raise ConfigError("lowpass.order must be 1 or 2")

@@ -25,6 +25,12 @@ class Misalignment(CrossBlock):
     PARAMS = {"angle_rad": ParamSpec("rad", lo=-0.5, hi=0.5, guess=0.0,
                                      doc="rotation of the sensor axes")}
 
+    offer = "cross"
+
+    def evidence(self, ctx):
+        return (f"{ctx.to} reads {math.sin(self.angle_rad):.4f} of {ctx.dof}: sensor axes "
+                f"turned by {math.degrees(self.angle_rad):.2f} deg")
+
     def _validate_kinds(self) -> None:
         if is_rotation(self.dofs[0]) != is_rotation(self.dofs[1]):
             raise ConfigError("misalignment.dofs must be two translations or two rotations, "

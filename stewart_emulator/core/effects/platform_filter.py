@@ -15,6 +15,12 @@ class PlatformFilter(LinearBlock):
     PARAMS = {"fb_hz": ParamSpec("Hz", lo=0.0, lo_open=True, hi=1000.0, log=True, guess=5.0,
                                  doc="break frequency")}
 
+    offer = "linear"
+    CORNERS = ("fb_hz",)
+
+    def evidence(self, ctx):
+        return f"magnitude and phase roll off like a double pole at {self.fb_hz:.2f} Hz"
+
     def state_space(self):
         wb = 2 * np.pi * self.fb_hz
         a = np.array([[0.0, 1.0], [-wb * wb, -2.0 * wb]])

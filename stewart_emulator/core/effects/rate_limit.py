@@ -68,6 +68,16 @@ class RateLimit(Block):
     PARAMS = {"max_rate": ParamSpec("m/s or rad/s", lo=0.0, lo_open=True, hi=100.0, log=True,
                                     guess=0.3, doc="largest output rate")}
 
+    offer = "nonlinear"
+
+    @classmethod
+    def diagnosis_starts(cls, ctx):
+        return {"max_rate": tuple(ctx.peak_speed * np.geomspace(0.05, 0.95, 9))}
+
+    def evidence(self, ctx):
+        return (f"gain drops at the fast lines and odd harmonics appear: output rate "
+                f"saturates at {self.max_rate:.4g}")
+
     def new_state(self, dt_s, pos0):
         return RateLimitState(self.max_rate, dt_s, np.asarray(pos0, dtype=float))
 

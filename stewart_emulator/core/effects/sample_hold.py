@@ -54,6 +54,13 @@ class SampleHold(Block):
     PARAMS = {"period_s": ParamSpec("s", lo=0.0, lo_open=True, hi=1.0, log=True, guess=0.02,
                                     doc="sample period")}
 
+    offer = "linear"
+    offline_signature = True
+
+    def evidence(self, ctx):
+        return (f"sinc-shaped droop with half a period of lag: a sample-and-hold every "
+                f"{1e3 * self.period_s:.1f} ms")
+
     def frequency_response(self, freq_hz, amplitude=None, dof=None):
         f = np.asarray(freq_hz, dtype=float)
         return np.sinc(f * self.period_s) * np.exp(-1j * np.pi * f * self.period_s)

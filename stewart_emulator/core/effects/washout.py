@@ -23,6 +23,13 @@ class Washout(LinearBlock):
     }
     DEFAULTS = {"order": 1}
 
+    offer = "linear"
+    CORNERS = ("fc_hz",)
+
+    def evidence(self, ctx):
+        return (f"low lines attenuated with phase lead, fading above {self.fc_hz:.3f} Hz: "
+                f"a washout high-pass")
+
     def _validate(self) -> None:
         if self.order not in (1, 2):
             raise ConfigError("washout.order must be 1 or 2")

@@ -1,0 +1,484 @@
+"""The search: fit every candidate, choose the verdict honestly, fit pairs, say what separates
+look-alikes.
+
+1. Every candidate of the library is fitted and scored (:mod:`.fitting`).
+2. **Honest ambiguity.**  Significant candidates whose BIC lies within :data:`BIC_TIE` of the
+   best explain the data alike.  Among them the verdict is the simplest physically plausible
+   one: no parameter at its bound, one effect before two, a refit of a block the model has
+   before a new block, fewer parameters, then the lower BIC.  The others are
+   ``alternatives``, and :func:`discriminating_test` says which experiment separates them,
+   from their own responses.
+3. **Two effects at once.**  When even the best single candidate leaves the measurement
+   unexplained (reduced chi-square above :data:`EXPLAINED_CHI2`), pairs of analytic
+   candidates are fitted jointly; a pair that beats the best single by more than a tie is
+   reported as the verdict (its first effect, with the pair's parameters: what
+   ``--write-model`` writes) and ``next`` (the second), so that each round names one effect
+   and both come out right.
+4. Nonlinear candidates are offered only when the harmonics (a pooled F-test of the harmonic
+   lines against their own noise) or the amplitude dependence between runs are significant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy import stats
+
+from stewart_emulator.analysis.compare import FLOOR, misfit
+from stewart_emulator.analysis.diagnosis.candidates import (CANDIDATE_FACTORIES,
+                                                            PAIR_FACTORIES, Candidate, Pair,
+                                                            Simulated)
+from stewart_emulator.analysis.diagnosis.fitting import (P_SIGNIFICANT, CandidateFit, clean,
+                                                         f_test, fit_candidate, setup)
+from stewart_emulator.analysis.diagnosis.problem import Problem
+from stewart_emulator.analysis.measurement import Measurement
+from stewart_emulator.core.model import Model
+
+#: Pooled harmonic-line F-test p-value below which distortion counts as detected.
+P_DISTORTION = 1e-4
+#: Reduced chi-square (line errors plus the modelling floor) up to which a model counts as
+#: explaining the measurement.
+EXPLAINED_CHI2 = 3.0
+#: Simulated (expensive) candidates polished to their optimum; the others are scored at the
+#: best point of their start grid.
+N_POLISH = 3
+#: Candidates whose BIC lies within this of the best explain the data alike (a difference
+#: under 6 is at most "positive" evidence on Kass and Raftery's scale).
+BIC_TIE = 6.0
+#: First members tried for pairs, and second members kept per first.
+PAIR_FIRSTS = 4
+PAIR_SECONDS = 3
+#: Relative difference, in units of the measurement's relative noise, that a discriminating
+#: test must expect.
+DISCRIMINATE_SIGMAS = 3.0
+
+Factory = Callable[[Problem], list[Candidate]]
+
+
+# --- nonlinearity ------------------------------------------------------------------------
+
+
+def nonlinearity(problem: Problem) -> dict:
+    """Distortion at the harmonics beyond the baseline's, and amplitude dependence.
+
+    ``distortion_ratio``: RMS of the measured harmonic lines (position domain, over the mean
+    input line amplitude) over the mean driven gain.  ``harmonics_p_value``: F-test of the
+    mean squared harmonic residual against the lines' pooled variance (their spread over the
+    periods), so that one line with a small variance estimate cannot fake distortion.
+    ``detected`` when that p-value is below :data:`P_DISTORTION`, or the gain changes between
+    runs at different amplitudes beyond its uncertainty.
+    """
+    if problem.nonlin is not None:
+        return problem.nonlin
+    ratios, p_values = [], []
+    for ch, base in zip(problem.meas.channels, problem.base_pred):
+        if ch.kind != "harmonic" or ch.freq_hz.size == 0:
+            continue
+        m = ch.freq_hz.size
+        var = float(np.mean(ch.sigma ** 2)) + (0.1 * FLOOR * float(ch.ref[0])) ** 2
+        stat = float(np.mean(np.abs(ch.measured - base) ** 2)) / max(var, 1e-300)
+        nu = m * ch.sigma_dof if math.isfinite(ch.sigma_dof) else 1e6
+        p_values.append(float(stats.f.sf(stat, 2 * m, max(nu, 1.0))))
+        ratios.append(float(np.sqrt(np.mean(np.abs(ch.measured) ** 2)) / ch.ref[0]))
+    p_harm = min(1.0, min(p_values) * len(p_values)) if p_values else 1.0
+    ratio = float(np.mean(ratios)) if ratios else 0.0
+    amp = _amplitude_dependence(problem)
+    detected = bool(p_harm < P_DISTORTION or amp["significant"])
+    problem.nonlin = {"detected": detected, "distortion_ratio": ratio,
+                      "harmonics_p_value": p_harm, "amplitude_dependence": amp["change"]}
+    return problem.nonlin
+
+
+def _amplitude_dependence(problem: Problem) -> dict:
+    """Largest relative change of the driven gain between runs, where its error allows."""
+    mains = [(ch, b) for ch, b in zip(problem.meas.channels, problem.base_pred)
+             if ch.kind == "main"]
+    if len(mains) < 2:
+        return {"change": 0.0, "significant": False}
+    (c0, b0), (c1, b1) = mains[0], mains[1]
+    common, i0, i1 = np.intersect1d(np.round(c0.freq_hz, 9), np.round(c1.freq_hz, 9),
+                                    return_indices=True)
+    if common.size == 0:
+        return {"change": 0.0, "significant": False}
+    r0 = c0.measured[i0] / b0[i0]
+    r1 = c1.measured[i1] / b1[i1]
+    d = np.abs(r1 - r0)
+    s = np.hypot(c0.sigma[i0] / np.abs(b0[i0]), c1.sigma[i1] / np.abs(b1[i1]))
+    z = d / np.sqrt(s ** 2 + (2 * FLOOR) ** 2)
+    return {"change": float(np.max(d)), "significant": bool(np.max(z) > 4.0)}
+
+
+# --- the result --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Result of :func:`diagnose` (the ``diagnose --json`` document)."""
+
+    dof: str
+    baseline_error: float
+    baseline_reduced_chi2: float
+    candidates: tuple[CandidateFit, ...]
+    verdict: CandidateFit | None
+    nonlinearity: dict
+    model: Model = field(repr=False, default=None)
+    alternatives: tuple[CandidateFit, ...] = ()
+    discriminating_test: dict | None = None
+    next: CandidateFit | None = None
+    pair_error: float | None = None
+
+    def to_json(self) -> dict:
+        v = self.verdict
+        verdict = None
+        if v is not None:
+            verdict = {"effect": v.candidate.effect, "action": v.candidate.action,
+                       "dofs": list(v.dofs),
+                       "params": clean(v.candidate.report_params(v.params)),
+                       "ci95": {k: [_finite(a), _finite(b)] for k, (a, b) in v.ci95.items()},
+                       "error": float(v.error), "evidence": v.evidence,
+                       "alternatives": [a.summary_json() for a in self.alternatives],
+                       "discriminating_test": self.discriminating_test}
+            if self.next is not None:
+                nxt = self.next.summary_json()
+                nxt["pair_error"] = float(self.pair_error)
+                verdict["next"] = nxt
+        return {"dof": self.dof,
+                "baseline": {"error": float(self.baseline_error),
+                             "reduced_chi2": float(self.baseline_reduced_chi2),
+                             "explained": self.explained},
+                "verdict": verdict, "candidates": [c.to_json() for c in self.candidates],
+                "nonlinearity": {k: (bool(x) if k == "detected" else float(x))
+                                 for k, x in self.nonlinearity.items()},
+                "statement": self.statement()}
+
+    @property
+    def explained(self) -> bool:
+        """Whether the baseline explains the measurement: no significant candidate and a
+        reduced chi-square at most ``EXPLAINED_CHI2``.  A null verdict on an unexplained
+        measurement means no single effect of the library accounts for the misfit."""
+        return bool(self.verdict is None and self.baseline_reduced_chi2 <= EXPLAINED_CHI2)
+
+    def applied_model(self) -> Model:
+        """The model with the verdict applied (the model itself when the verdict is null)."""
+        if self.verdict is None:
+            return self.model
+        v = self.verdict
+        return v.candidate.apply(self.model, v.params, self.dof)
+
+    def statement(self) -> str:
+        """The verdict in plain words (one paragraph)."""
+        v = self.verdict
+        if v is None:
+            if self.explained:
+                return "The model explains the measurement within its uncertainty."
+            return (f"Unexplained: the model misfits (reduced chi-square "
+                    f"{self.baseline_reduced_chi2:.3g}) but no single effect of the library "
+                    f"fits.")
+        params = ", ".join(f"{k} {x:.4g}" for k, x in v.candidate.report_params(
+            v.params).items())
+        out = (f"{v.candidate.action.capitalize()} {v.candidate.effect} ({params}): "
+               f"{v.evidence}. Error {self.baseline_error:.3g} -> {v.error:.3g}.")
+        if self.next is not None:
+            p2 = ", ".join(f"{k} {x:.4g}" for k, x in self.next.candidate.report_params(
+                self.next.params).items())
+            out += (f" It is one of two effects fitted together: next, "
+                    f"{self.next.candidate.action} {self.next.candidate.effect} ({p2}); the "
+                    f"pair's error is {self.pair_error:.3g}.")
+        if self.alternatives:
+            alts = "; ".join(f"{a.candidate.label()} (error {a.error:.3g})"
+                             for a in self.alternatives)
+            out += f" Alike to the data: {alts}."
+            t = self.discriminating_test
+            if t is not None:
+                out += " " + t["text"]
+        return out
+
+    def summary(self) -> str:
+        lines = [f"{self.dof}: baseline error {self.baseline_error:.4f} (reduced chi2 "
+                 f"{self.baseline_reduced_chi2:.3g})",
+                 "candidates (* significant, ! implausible or at a bound):"]
+        for c in self.candidates[:6]:
+            mark = "*" if c.significant else ("!" if (not c.plausible or c.at_bound) else " ")
+            lines.append(f" {mark} {c.candidate.action:5s} {c.candidate.effect:16s} "
+                         f"error {c.error:.4f}  BIC {c.bic:9.1f}  {c.evidence}")
+        if self.verdict is None:
+            head = ("none (the model explains the measurement)" if self.explained else
+                    "none (unexplained: no single effect of the library fits)")
+        else:
+            head = f"{self.verdict.candidate.action} {self.verdict.candidate.effect}"
+            if self.next is not None:
+                head += f", then {self.next.candidate.action} {self.next.candidate.effect}"
+        lines.append("verdict: " + head)
+        lines.append(self.statement())
+        return "\n".join(lines)
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+# --- choosing ----------------------------------------------------------------------------
+
+
+def simplicity(fit: CandidateFit) -> tuple:
+    """Sort key among look-alikes: no parameter at a bound, one effect before two, a refit
+    before an addition, fewer parameters, then BIC."""
+    c = fit.candidate
+    return (bool(fit.at_bound), c.n_blocks, c.action != "refit", fit.n_params, fit.bic)
+
+
+def choose(fits: Sequence[CandidateFit]) -> tuple[CandidateFit | None, list[CandidateFit]]:
+    """The verdict among significant ``fits`` and its look-alikes (module docstring, 2)."""
+    sig = [f for f in fits if f.significant]
+    if not sig:
+        return None, []
+    best = min(f.bic for f in sig)
+    ties = sorted((f for f in sig if f.bic - best <= BIC_TIE), key=simplicity)
+    return ties[0], ties[1:]
+
+
+def _against_nested(fit: CandidateFit, fits: list, n: int) -> CandidateFit:
+    """A candidate that extends a simpler one stays significant only if it beats it too."""
+    if not fit.significant or fit.candidate.nests is None:
+        return fit
+    simpler = [f for f in fits if f.candidate.effect == fit.candidate.nests
+               and f.candidate.action == "add"]
+    if not simpler:
+        return fit
+    s = min(simpler, key=lambda f: f.chi2)
+    k = max(fit.n_params - s.n_params, 1)
+    if f_test(s.chi2, fit.chi2, k, n, fit.n_params) < P_SIGNIFICANT:
+        return fit
+    return dataclasses.replace(fit, significant=False)
+
+
+def _refine_by_simulation(problem: Problem, verdict: CandidateFit, base) -> CandidateFit:
+    """The verdict re-fitted on simulations of the written model, so that its parameters,
+    intervals and error are those of the model ``--write-model`` writes (what ``compare``
+    shows); the first fit is kept when the refinement does not improve it."""
+    sim = Simulated(verdict.candidate, verdict.params)
+    first = dataclasses.replace(verdict, error=misfit(problem.meas, sim.predict(
+        problem, verdict.params)).error)
+    if problem.model.linear and not verdict.candidate.expensive:
+        # A linear block on a linear chain: the analytic prediction is the simulation's
+        # (both are exact, measurement.py), so the fit needs no re-run.
+        return first
+    refined = fit_candidate(problem, sim, base.chi2, base.error)
+    if refined is None or not refined.significant or refined.error > first.error:
+        return first
+    return dataclasses.replace(refined, candidate=verdict.candidate)
+
+
+# --- pairs -------------------------------------------------------------------------------
+
+
+def _same_target(a: Candidate, b: Candidate) -> bool:
+    if a.action == "refit" and b.action == "refit":
+        return getattr(a, "index", None) == getattr(b, "index", None)
+    return a.action == b.action == "add" and a.effect == b.effect
+
+
+def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
+              factories: Sequence[Factory] = PAIR_FACTORIES) -> list[CandidateFit]:
+    """Pairs fitted jointly, each significant against its own first member alone, best
+    first (by the look-alike order among ties)."""
+    n = problem.meas.real_dof
+    firsts = [f for f in fits if f.significant and not f.candidate.expensive][:PAIR_FIRSTS]
+    seconds_pool = [c for fac in factories for c in fac(problem) if not c.expensive]
+    pairs = []
+    for f in firsts:
+        sub = problem.with_base(f.candidate.predict(problem, f.params))
+        sub_chi2 = f.chi2
+        seconds = []
+        for c in seconds_pool:
+            if _same_target(c, f.candidate):
+                continue
+            s = fit_candidate(sub, c, sub_chi2, f.error)
+            if s is not None and s.significant:
+                seconds.append(s)
+        seconds.sort(key=lambda s: s.bic)
+        for s in seconds[:PAIR_SECONDS]:
+            starts = {**{f"1:{k}": v for k, v in f.params.items()},
+                      **{f"2:{k}": v for k, v in s.params.items()}}
+            pc = fit_candidate(problem, Pair(f.candidate, s.candidate, starts), base.chi2,
+                               base.error)
+            if pc is None:
+                continue
+            k2 = s.n_params
+            ok = (f_test(f.chi2, pc.chi2, k2, n, pc.n_params) < P_SIGNIFICANT
+                  and pc.significant)
+            pairs.append(dataclasses.replace(pc, significant=ok))
+    sig = [p for p in pairs if p.significant]
+    if not sig:
+        return []
+    best = min(p.bic for p in sig)
+    return sorted((p for p in sig if p.bic - best <= BIC_TIE), key=simplicity) + sorted(
+        (p for p in sig if p.bic - best > BIC_TIE), key=lambda p: p.bic)
+
+
+def _split_pair(problem: Problem, pf: CandidateFit) -> tuple[CandidateFit, CandidateFit]:
+    """The pair's members as fits of their own, with the pair's parameters; the one to write
+    first is the refit, else the one with fewer parameters."""
+    pair: Pair = pf.candidate
+    a, b = pair._split(pf.params)
+    ci_a = {k[2:]: v for k, v in pf.ci95.items() if k.startswith("1:")}
+    ci_b = {k[2:]: v for k, v in pf.ci95.items() if k.startswith("2:")}
+    members = []
+    for cand, vals, ci in ((pair.first, a, ci_a), (pair.second, b, ci_b)):
+        err = misfit(problem.meas, cand.predict(problem, vals)).error
+        members.append(CandidateFit(cand, vals, ci, err, pf.chi2, len(vals), pf.p_value,
+                                    pf.bic, True, cand.evidence(problem, vals),
+                                    tuple(cand.dofs(problem))))
+    members.sort(key=lambda m: (m.candidate.action != "refit", m.n_params))
+    return members[0], members[1]
+
+
+# --- what separates look-alikes ----------------------------------------------------------
+
+
+def discriminating_test(problem: Problem, verdict_model: Model,
+                        others: Sequence[tuple[str, Model]]) -> dict | None:
+    """The experiment that tells ``verdict_model`` from the look-alike models ``others``.
+
+    Linear: their responses in the driven DOF on a wide grid (a quarter of the lowest line up
+    to the output's Nyquist frequency); the band around the largest relative difference,
+    where the difference exceeds :data:`DISCRIMINATE_SIGMAS` times the measurement's
+    relative noise, preferably outside the tested band.  Nonlinear: their describing
+    functions at the tested lines for inputs 0.25 to 4 times the tested amplitude.
+    """
+    if not others:
+        return None
+    dof = problem.dof
+    lo, hi = problem.band_hz()
+    t_o = problem.meas.runs[0].out[dof][0]
+    nyq = 0.5 / float(np.median(np.diff(t_o)))
+    noise = max(problem.relative_noise(), FLOOR)
+    label, other = others[0]
+    if not (verdict_model.linear and other.linear):
+        return _amplitude_test(problem, verdict_model, other, label, noise)
+    f = np.geomspace(lo / 4.0, max(nyq * 0.9, hi * 1.5), 600)
+    hv = verdict_model.frequency_response(f, dof)
+    ha = other.frequency_response(f, dof)
+    d = np.abs(hv - ha) / np.maximum(np.maximum(np.abs(hv), np.abs(ha)), 1e-12)
+    thr = DISCRIMINATE_SIGMAS * noise
+    outside = (f < lo) | (f > hi)
+    pick = np.flatnonzero(outside & (d > thr))
+    if pick.size == 0:
+        pick = np.flatnonzero(d > thr)
+    if pick.size == 0:
+        k = int(np.argmax(d))
+        return {"kind": "band", "band_hz": [float(f[max(k - 20, 0)]),
+                                            float(f[min(k + 20, f.size - 1)])],
+                "expected_difference": float(d[k]), "noise": noise, "versus": label,
+                "separable": False,
+                "text": (f"No test up to {f[-1]:.3g} Hz separates them: their responses differ "
+                         f"by at most {100 * d[k]:.2g} % (near {f[k]:.3g} Hz), within "
+                         f"{DISCRIMINATE_SIGMAS:g}x the noise ({100 * noise:.2g} %).")}
+    # The first octave-pair where the difference shows: from the first frequency (outside
+    # the tested band when possible) where it beats the threshold, up to four times that.
+    i0 = int(pick[0])
+    if f[i0] > hi:
+        i0 = max(i0, int(np.searchsorted(f, hi * 1.05)))
+    span = np.flatnonzero((f >= f[i0]) & (f <= 4.0 * f[i0]))
+    k = int(span[np.argmax(d[span])])
+    band = [float(f[i0]), float(f[span[-1]])]
+    gain_db = float(20 * np.log10(np.abs(hv[k]) / max(np.abs(ha[k]), 1e-300)))
+    phase_deg = float(np.degrees(np.angle(hv[k] / ha[k])))
+    return {"kind": "band", "band_hz": band, "expected_difference": float(d[k]),
+            "at_hz": float(f[k]), "gain_db": gain_db, "phase_deg": phase_deg,
+            "noise": noise, "versus": label, "separable": True,
+            "text": (f"To tell it from {label}, excite {band[0]:.3g}-{band[1]:.3g} Hz: the two "
+                     f"differ by {100 * d[k]:.2g} % at {f[k]:.3g} Hz ({gain_db:+.2f} dB, "
+                     f"{phase_deg:+.1f} deg), against a noise of {100 * noise:.2g} % per "
+                     f"line.")}
+
+
+def _amplitude_test(problem: Problem, vm: Model, other: Model, label: str,
+                    noise: float) -> dict:
+    dof = problem.dof
+    f = np.concatenate([ch.freq_hz for ch in problem.meas.channels
+                        if ch.kind == "main" and ch.run == 0])
+    a0 = problem.amplitude
+    best = None
+    for scale in (0.25, 0.5, 2.0, 4.0):
+        hv = vm.frequency_response(f, dof, amplitude=a0 * scale)
+        ha = other.frequency_response(f, dof, amplitude=a0 * scale)
+        d = float(np.max(np.abs(hv - ha) / np.maximum(np.abs(hv), 1e-12)))
+        if best is None or d > best[1]:
+            best = (scale, d)
+    scale, d = best
+    return {"kind": "amplitude", "amplitude_scale": scale,
+            "amplitude": float(a0 * scale), "expected_difference": d, "noise": noise,
+            "versus": label, "separable": bool(d > DISCRIMINATE_SIGMAS * noise),
+            "text": (f"To tell it from {label}, repeat the test at {scale:g}x the amplitude: "
+                     f"their describing functions differ there by {100 * d:.2g} % (noise "
+                     f"{100 * noise:.2g} %).")}
+
+
+# --- the diagnosis -----------------------------------------------------------------------
+
+
+def fit_library(problem: Problem, base, factories: Sequence[Factory]) -> list[CandidateFit]:
+    """Every candidate of ``factories`` fitted and scored, significant first by BIC."""
+    fits, costly = [], []
+    for factory in factories:
+        for cand in factory(problem):
+            if cand.expensive:
+                su = setup(problem, cand)
+                if su is not None:
+                    costly.append((cand, su))
+                continue
+            fit = fit_candidate(problem, cand, base.chi2, base.error)
+            if fit is not None:
+                fits.append(fit)
+    # Simulated candidates: polish only the most promising by their start-grid cost.
+    costly.sort(key=lambda cs: cs[1].grid_cost)
+    for i, (cand, su) in enumerate(costly):
+        fit = fit_candidate(problem, cand, base.chi2, base.error, su, polish=i < N_POLISH)
+        if fit is not None:
+            fits.append(fit)
+    fits = [_against_nested(f, fits, problem.meas.real_dof) for f in fits]
+    fits.sort(key=lambda f: (not f.significant, f.bic))
+    return fits
+
+
+def diagnose(meas: Measurement, model: Model, factories: Sequence[Factory] | None = None,
+             pairs: bool = True, lookahead: bool | None = None) -> Diagnosis:
+    """Fit and score every candidate of the library on ``meas`` against ``model``; choose
+    the verdict (module docstring).  ``lookahead`` is the former name of ``pairs``."""
+    if lookahead is not None:
+        pairs = lookahead
+    problem = Problem.build(meas, model)
+    base = misfit(meas, problem.base_pred)
+    fits = fit_library(problem, base, CANDIDATE_FACTORIES if factories is None else factories)
+    verdict, alts = choose(fits)
+    nxt, pair_error = None, None
+    n = meas.real_dof
+    if pairs and verdict is not None and verdict.chi2 / max(n - verdict.n_params, 1) \
+            > EXPLAINED_CHI2:
+        found = fit_pairs(problem, fits, base)
+        if found and found[0].bic < verdict.bic - BIC_TIE:
+            best = found[0]
+            verdict, nxt = _split_pair(problem, best)
+            pair_error = best.error
+            verdict = dataclasses.replace(verdict, evidence=(
+                f"{verdict.evidence}; with {nxt.candidate.label()} next, the pair explains "
+                f"the data (error {best.error:.3g})"))
+            alts = [p for p in found[1:] if p.bic - best.bic <= BIC_TIE][:3]
+    if verdict is not None:
+        verdict = _refine_by_simulation(problem, verdict, base)
+        fits = [verdict] + [f for f in fits if f.candidate is not verdict.candidate]
+    test = None
+    if verdict is not None and alts:
+        vm = verdict.candidate.apply(model, verdict.params, meas.dof)
+        if nxt is not None:
+            vm = nxt.candidate.apply(vm, nxt.params, meas.dof)
+        test = discriminating_test(problem, vm, [
+            (a.candidate.label(), a.candidate.apply(model, a.params, meas.dof))
+            for a in alts[:1]])
+    return Diagnosis(meas.dof, base.error, base.reduced_chi2, tuple(fits), verdict,
+                     nonlinearity(problem), model, tuple(alts), test, nxt, pair_error)
