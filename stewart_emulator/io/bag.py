@@ -367,11 +367,12 @@ def list_topics(path: str | Path) -> dict[str, str]:
 
 
 def _channel_types(src: BagSource) -> dict[str, str]:
-    from stewart_emulator.io.mcap_scan import scan_mcap
+    """Topics and types from each file's summary, or a scan of its records without one."""
+    from stewart_emulator.io.mcap_scan import scan_mcap, scan_summary
 
     out: dict[str, str] = {}
     for f in src.files:
-        scan = scan_mcap(f, set())
+        scan = scan_summary(f) or scan_mcap(f, set())
         for cid, ch in scan.channels.items():
             out.setdefault(ch.topic, scan.msgtype(cid))
     return out

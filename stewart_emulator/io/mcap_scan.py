@@ -285,4 +285,41 @@ def scan_mcap(path: Path, wanted: set | None = None, full: bool = False) -> Scan
     return scan
 
 
-__all__ = ["Scan", "ScanStats", "SchemaRec", "ChannelRec", "ChannelMsgs", "scan_mcap"]
+def scan_summary(path: Path) -> Scan | None:
+    """Schemas and channels from a complete file's summary section (no chunk is read);
+    None when the file has no footer, no summary, or a summary without channels.
+
+    Raises
+    ------
+    BagFormatError
+        The file cannot be read.
+    """
+    footer_len = 9 + 20
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            size = fh.tell()
+            if size < 2 * len(MCAP_MAGIC) + footer_len:
+                return None
+            fh.seek(size - len(MCAP_MAGIC) - footer_len)
+            tail = fh.read()
+            if tail[-len(MCAP_MAGIC):] != MCAP_MAGIC or tail[0] != OP_FOOTER:
+                return None
+            summary_start, _, _ = struct.unpack_from("<QQI", tail, 9)
+            end = size - len(MCAP_MAGIC) - footer_len
+            if not 0 < summary_start < end:
+                return None
+            fh.seek(summary_start)
+            buf = memoryview(fh.read(end - summary_start))
+    except OSError as err:
+        raise BagFormatError(f"cannot read {path}: {err.strerror or one_line(err)}") from err
+    scan = Scan(path)
+    try:
+        _Scanner(scan, set(), False).records(buf, 0, len(buf), True)
+    except (struct.error, UnicodeDecodeError, ValueError):
+        return None
+    scan.stats.has_footer = True
+    return scan if scan.channels else None
+
+
+__all__ = ["scan_summary", "Scan", "ScanStats", "SchemaRec", "ChannelRec", "ChannelMsgs", "scan_mcap"]

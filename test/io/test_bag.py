@@ -61,7 +61,8 @@ def test_truncated_bag_reads_up_to_last_complete_chunk(tmp_path):
     assert np.all(np.diff(ts.t_s) > 0)
 
 
-@pytest.mark.parametrize("content", [b"", b"not an mcap file at all", b"\x89MCAP0\r\n" + b"\xff" * 40])
+@pytest.mark.parametrize("content", [b"", b"not an mcap file at all",
+                                     b"\x89MCAP0\r\n" + b"\xff" * 40])
 def test_corrupt_or_empty_files_raise_bag_format_error(tmp_path, content):
     p = tmp_path / "x.mcap"
     p.write_bytes(content)

@@ -125,7 +125,8 @@ def test_sigkilled_recorder_recovers_all_but_the_last_0p1_s(tmp_path):
     must_have = sent_ns[sent_ns < t_kill[0] - MAX_LOSS_NS]
     assert len(must_have) > 1500
     assert np.all(np.isin(must_have, got)), (len(must_have), len(got), rep)
-    print(f"loss at the kill: {(t_kill[0] - max(got)) * 1e-6:.1f} ms; recovered {len(got)} of {len(sent_ns[sent_ns <= t_kill[0]])} sent before it")
+    print(f"loss at the kill: {(t_kill[0] - max(got)) * 1e-6:.1f} ms; recovered {len(got)} "
+          f"of {np.count_nonzero(sent_ns <= t_kill[0])} sent before it")
     assert len(set(got)) == len(got) and max(got) <= t_kill[0]  # none twice, none after
     assert rep["messages"] == sum(len(v) for v in _rosbags_stamps(fixed).values())
     # the player reads a recovered bag as any other

@@ -44,8 +44,8 @@ def bags(tmp_path_factory):
 
 
 def _analyse(bag, out) -> dict:
-    assert main(["analyse", str(bag), "--dof", "heave", "--fb-hz", "5", "--period-s", "4", "--json",
-                 str(out)]) == 0
+    assert main(["analyse", str(bag), "--dof", "heave", "--fb-hz", "5", "--period-s", "4",
+                 "--json", str(out)]) == 0
     return json.loads(out.read_text())
 
 
