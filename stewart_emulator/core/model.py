@@ -1,8 +1,9 @@
 """A model: an ordered chain of effect blocks from setpoint to measured output.
 
 Delays commute with every time-invariant block, so the chain pulls all of them to its input:
-the total delay per DOF is realised by evaluating the (interpolated) input at ``t - tau``, which
-is exact for any delay, whole number of ticks or not.  The remaining blocks run in their order.
+the total delay per DOF is realised by evaluating the input at ``t - tau`` by causal cubic
+Lagrange interpolation (:func:`delay_signal`), exact for ``e^(-s tau)`` within the band to the
+error stated in :mod:`stewart_emulator.core.effects.delay`, whole number of ticks or not.  The remaining blocks run in their order.
 """
 
 from __future__ import annotations
@@ -165,10 +166,29 @@ def _uniform_dt(t: np.ndarray) -> float:
 
 
 def delay_signal(t_s: np.ndarray, x: np.ndarray, tau_s: np.ndarray) -> np.ndarray:
-    """``x(t - tau)`` per column by linear interpolation; held at the first value before t0."""
+    """``x(t - tau)`` per column; held at the first value before t0.
+
+    On uniformly spaced ``t_s`` (every simulation) a causal cubic Lagrange fractional delay
+    (:func:`stewart_emulator.core.effects.delay.fractional_delay`: exact for ``e^(-s tau)`` in
+    the band to < 0.01 dB and 0.01 deg at 7.1 Hz from 100 Hz up); on uneven stamps, cubic
+    Lagrange on the stamps (:func:`~stewart_emulator.core.effects.delay.lagrange_sample`).
+    """
+    from stewart_emulator.core.effects.delay import fractional_delay, lagrange_sample
+
+    t = np.asarray(t_s, dtype=float)
+    x = np.asarray(x, dtype=float)
     out = np.empty_like(x, dtype=float)
+    d = np.diff(t)
+    dt = float(np.median(d)) if d.size else 0.0
+    uniform = d.size > 0 and dt > 0 and np.max(np.abs(d - dt)) <= 1e-3 * dt  # as _uniform_dt
     for j in range(x.shape[1]):
-        out[:, j] = x[:, j] if tau_s[j] == 0 else np.interp(t_s - tau_s[j], t_s, x[:, j])
+        if tau_s[j] == 0:
+            out[:, j] = x[:, j]
+        elif uniform:
+            out[:, j] = fractional_delay(x[:, j], tau_s[j] / dt)
+        else:
+            col = x[:, j:j + 1]
+            out[:, j] = [lagrange_sample(t, col, tq)[0][0] for tq in t - tau_s[j]]
     return out
 
 

@@ -1,4 +1,24 @@
-"""Pure transport delay ``exp(-tau s)``."""
+"""Pure transport delay ``exp(-tau s)`` and the fractional-delay interpolator that realises it.
+
+A delay that is not a whole number of samples is realised by **causal cubic Lagrange
+interpolation** (:func:`fractional_delay`, :func:`lagrange_sample`): four samples around
+``t - tau``, two on either side, when they exist (``tau`` >= one sample: always in a batch
+simulation; in real time whenever the setpoints up to ``t - tau + dt`` have arrived), otherwise
+the four newest (off-centre, still causal).  It is exact for ``e^(-s tau)`` within the band to
+the following measured error at the highest line (7.1 Hz), worst case over the fraction of a
+sample (test/core/test_model.py):
+
+====== ============ ============ ==========================
+rate   gain error   phase error  linear interpolation
+====== ============ ============ ==========================
+100 Hz  0.008 dB     0.004 deg    0.22 dB, 0.08 deg
+250 Hz  0.0002 dB    0.0001 deg   0.035 dB, 0.005 deg
+500 Hz  0.00001 dB   < 1e-5 deg   0.009 dB, 0.0007 deg
+====== ============ ============ ==========================
+
+(a centred cubic is symmetric at half a sample, so its error there is gain only:
+``9/8 cos(w dt / 2) - 1/8 cos(3 w dt / 2)``).
+"""
 
 from __future__ import annotations
 
@@ -6,22 +26,19 @@ import numpy as np
 
 from stewart_emulator.core.blocks import DelayLike, ParamSpec
 
+#: Order of the Lagrange interpolator (3: cubic, four taps).
+LAGRANGE_ORDER = 3
+
 
 class Delay(DelayLike):
     """``e^(-tau s)``.  In a chain every delay is pulled to the input (a delay commutes with
-    every time-invariant block) and realised by interpolating the input at ``t - tau``, so a
-    delay that is not a whole number of ticks is exact, never rounded."""
+    every time-invariant block) and realised by cubic Lagrange interpolation of the input at
+    ``t - tau`` (:func:`fractional_delay`): a delay that is not a whole number of ticks is
+    neither rounded nor smoothed (error at 7.1 Hz below 0.01 dB and 0.01 deg from 100 Hz up)."""
 
     effect = "delay"
     summary = "pure transport delay"
     PARAMS = {"tau_s": ParamSpec("s", lo=0.0, hi=10.0, guess=0.02, doc="delay")}
-
-    offer = "linear"
-
-    def evidence(self, ctx):
-        extra = self.tau_s - (ctx.old.tau_s if ctx.old is not None else 0.0)
-        return (f"phase lag grows linearly with frequency: {1e3 * extra:+.1f} ms of "
-                f"unmodelled delay")
 
     @property
     def delay_s(self) -> float:
@@ -29,3 +46,126 @@ class Delay(DelayLike):
 
     def frequency_response(self, freq_hz, amplitude=None, dof=None):
         return np.exp(-2j * np.pi * np.asarray(freq_hz, dtype=float) * self.tau_s)
+
+
+def lagrange_weights(nodes: np.ndarray, at: float) -> np.ndarray:
+    """Weights ``w`` with ``sum(w * x(nodes)) = p(at)``, ``p`` the polynomial through the nodes.
+
+    Parameters
+    ----------
+    nodes : (N + 1,) array
+        Distinct abscissae (samples or seconds).
+    at : float
+        Where the polynomial is evaluated (same unit).
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    w = np.ones(nodes.shape[0])
+    for i in range(nodes.shape[0]):
+        for j in range(nodes.shape[0]):
+            if i != j:
+                w[i] *= (at - nodes[j]) / (nodes[i] - nodes[j])
+    return w
+
+
+def fractional_delay_taps(delay_samples: float, order: int = LAGRANGE_ORDER
+                          ) -> tuple[int, np.ndarray]:
+    """The FIR that delays a uniformly sampled signal by ``delay_samples`` (>= 0).
+
+    Returns ``(first, w)``: ``y[n] = sum_i w[i] x[n - first - i]``, ``first >= 0`` (causal).
+    The stencil is centred on ``n - delay_samples`` when that leaves it causal, else it is the
+    ``order + 1`` newest samples.
+    """
+    d = float(delay_samples)
+    if d < 0:
+        raise ValueError(f"a delay must be >= 0 samples, got {d}")
+    m = int(np.floor(d + 1e-12))
+    f = d - m
+    if f < 1e-9:  # a whole number of samples: a plain shift
+        return m, np.ones(1)
+    # nodes (as lags behind n, newest first) around the target lag d: m+1-lo ... centred
+    newest = max(0, m - (order - 1) // 2)
+    lags = newest + np.arange(order + 1)
+    return newest, lagrange_weights(-lags.astype(float), -d)
+
+
+def fractional_delay(x: np.ndarray, delay_samples: float, order: int = LAGRANGE_ORDER
+                     ) -> np.ndarray:
+    """``x`` delayed by ``delay_samples`` (any real >= 0), causal Lagrange interpolation.
+
+    Parameters
+    ----------
+    x : (n,) or (n, k) array
+        Uniformly sampled signal; before its first sample it is held at ``x[0]``.
+    delay_samples : float
+        The delay in samples (``tau_s / dt_s``).
+    order : int
+        Interpolation order (3: cubic).
+
+    Returns
+    -------
+    ndarray
+        Same shape as ``x``; ``y[n]`` uses samples ``<= n`` only.
+    """
+    x = np.asarray(x, dtype=float)
+    first, w = fractional_delay_taps(delay_samples, order)
+    n = x.shape[0]
+    pad = first + w.shape[0] - 1
+    xp = np.concatenate([np.repeat(x[:1], pad, axis=0), x], axis=0)
+    out = np.zeros_like(x)
+    for i, wi in enumerate(w):
+        lag = first + i
+        out += wi * xp[pad - lag: pad - lag + n]
+    return out
+
+
+def lagrange_sample(t_s: np.ndarray, x: np.ndarray, tq_s: float, order: int = LAGRANGE_ORDER
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Value and slope at ``tq_s`` of a stream sampled at increasing, possibly uneven stamps.
+
+    The real-time counterpart of :func:`fractional_delay`: ``order + 1`` stamps around ``tq``
+    (two either side for a cubic) when they exist, else the newest ones (causal: a stamp
+    after the newest is never needed).  Before the first stamp the first value is held (slope
+    0); beyond the newest, the newest value is held (slope 0), as a buffer underrun.
+
+    Parameters
+    ----------
+    t_s : (n,) array
+        Stamps (s), strictly increasing.
+    x : (n, k) array
+        Values at the stamps.
+    tq_s : float
+        Query time (s).
+
+    Returns
+    -------
+    (value (k,), slope (k,) per second)
+    """
+    n = t_s.shape[0]
+    i = int(np.searchsorted(t_s, tq_s, side="right"))  # t[i-1] <= tq < t[i]
+    if i <= 0:
+        return x[0].copy(), np.zeros(x.shape[1])
+    if i >= n:
+        return x[-1].copy(), np.zeros(x.shape[1])
+    k = min(order + 1, n)
+    lo = min(max(0, i - (k + 1) // 2), n - k)
+    nodes = t_s[lo:lo + k]
+    c = nodes[k // 2]  # centre the abscissae for conditioning
+    w = lagrange_weights(nodes - c, tq_s - c)
+    dw = _lagrange_derivative_weights(nodes - c, tq_s - c)
+    seg = x[lo:lo + k]
+    return w @ seg, dw @ seg
+
+
+def _lagrange_derivative_weights(nodes: np.ndarray, at: float) -> np.ndarray:
+    """Weights of ``p'(at)`` for the polynomial through ``nodes``."""
+    k = nodes.shape[0]
+    dw = np.zeros(k)
+    for i in range(k):
+        denom = np.prod([nodes[i] - nodes[j] for j in range(k) if j != i])
+        s = 0.0
+        for m in range(k):
+            if m == i:
+                continue
+            s += np.prod([at - nodes[j] for j in range(k) if j not in (i, m)])
+        dw[i] = s / denom
+    return dw
