@@ -3,7 +3,8 @@
 Delays commute with every time-invariant block, so the chain pulls all of them to its input:
 the total delay per DOF is realised by evaluating the input at ``t - tau`` by causal cubic
 Lagrange interpolation (:func:`delay_signal`), exact for ``e^(-s tau)`` within the band to the
-error stated in :mod:`stewart_emulator.core.effects.delay`, whole number of ticks or not.  The remaining blocks run in their order.
+error stated in :mod:`stewart_emulator.core.effects.delay`, whole number of ticks or not.
+The remaining blocks run in their order.
 """
 
 from __future__ import annotations

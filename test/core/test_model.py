@@ -51,7 +51,7 @@ def test_fractional_delay_is_exact_not_rounded():
     y, _, _ = m.simulate(t, u)
     late = t > 0.1
     expected = np.sin(2 * np.pi * 0.5 * (t - 0.035))
-    assert np.max(np.abs(y[late, 2] - expected[late])) < 5e-8  # cubic Lagrange at 0.5 Hz (linear: 2e-4)
+    assert np.max(np.abs(y[late, 2] - expected[late])) < 5e-8  # cubic (linear: 2e-4)
 
 
 def test_stepper_equals_batch_simulation():
