@@ -153,6 +153,8 @@ class _Scanner:
             if op == OP_MESSAGE:
                 cid, seq, log_ns, pub_ns = unpack_from("<HIQQ", buf, body)
                 m = msgs.get(cid)
+                if m is None and full and self.wanted is None and cid not in self.scan.channels:
+                    m = msgs[cid] = ChannelMsgs()  # its channel record may come later
                 if m is not None:
                     m.log_ns.append(log_ns)
                     m.data.append(bytes(buf[body + 22: body + length]))
@@ -185,7 +187,7 @@ class _Scanner:
     def channel(self, buf, body: int) -> None:
         cid, sid = struct.unpack_from("<HH", buf, body)
         if cid in self.scan.channels:
-            return
+            return  # (a repeat, e.g. in the summary)
         topic, p = _string(buf, body + 4)
         enc, p = _string(buf, p)
         meta = _string_map(buf, p) if self.full else {}
@@ -278,7 +280,8 @@ def scan_mcap(path: Path, wanted: set | None = None, full: bool = False) -> Scan
         raise BagFormatError(f"{path} is corrupt: {one_line(err)}") from err
     except Exception as err:  # zstandard / lz4 errors on a damaged chunk
         if type(err).__module__.split(".")[0] in ("zstandard", "lz4", "_lz4"):
-            raise BagFormatError(f"{path} has a damaged chunk: {one_line(err)}") from err
+            raise BagFormatError(f"{path} has a damaged chunk ({one_line(err)}): "
+                                 "stewart-emulator bag recover keeps the rest") from err
         raise
     if stop == len(blob) - len(MCAP_MAGIC) and bytes(buf[stop:]) == MCAP_MAGIC:
         scan.stats.tail_bytes = 0

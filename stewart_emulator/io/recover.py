@@ -41,6 +41,8 @@ class RecoveryReport:
         it holds one, else an estimate from the recorded rate over ``lost_s`` (messages still
         in the recorder's memory at a crash never reached the file and cannot be counted).
     lost_is_estimate : ``lost_messages`` is an estimate.
+    orphaned : complete messages dropped because their channel's definition was lost (it sat
+        in a damaged chunk and the file has no summary); included in ``lost_messages``.
     tail_bytes : bytes at the end of the input that held no complete record.
     had_footer : the input was already complete.
     """
@@ -56,6 +58,7 @@ class RecoveryReport:
     lost_s: float
     lost_messages: int
     lost_is_estimate: bool
+    orphaned: int
     tail_bytes: int
     had_footer: bool
 
@@ -74,7 +77,8 @@ class RecoveryReport:
                 "chunks": {"kept": self.chunks_ok, "salvaged_from_cut": self.chunks_partial,
                            "damaged": self.chunks_damaged},
                 "lost": {"messages": self.lost_messages, "estimate": self.lost_is_estimate,
-                         "seconds": self.lost_s, "tail_bytes": self.tail_bytes},
+                         "seconds": self.lost_s, "orphaned": self.orphaned,
+                         "tail_bytes": self.tail_bytes},
                 "had_footer": self.had_footer}
 
     def text(self) -> str:
@@ -83,11 +87,13 @@ class RecoveryReport:
                  f"{_n(len(self.counts), 'topic')} ({self.duration_s:.3f} s, "
                  f"{_n(self.chunks_ok + self.chunks_partial, 'chunk')}) from {self.source} "
                  f"into {self.output}"]
-        if self.lost_messages or self.chunks_partial or self.chunks_damaged:
+        if self.lost_messages or self.chunks_partial or self.chunks_damaged or self.orphaned:
             about = "about " if self.lost_is_estimate else ""
             lines.append(f"lost {about}{_n(self.lost_messages, 'message')}: "
                          f"{self.lost_s:.3f} s in {self.chunks_partial} cut and "
-                         f"{_n(self.chunks_damaged, 'damaged chunk')}")
+                         f"{_n(self.chunks_damaged, 'damaged chunk')}"
+                         + (f"; {_n(self.orphaned, 'message')} whose channel definition was in "
+                            "a damaged chunk" if self.orphaned else ""))
         else:
             lines.append("lost: no complete record of the input")
         if not self.had_footer:
@@ -199,9 +205,9 @@ def recover_bag(src_path: str | Path, out_path: str | Path) -> RecoveryReport:
                              "bag recover repairs MCAP recordings (rosbags reads this one as "
                              "it is, if it is readable)")
     scans = [scan_mcap(f, full=True) for f in src.files]
-    if not any(m.log_ns for s in scans for m in s.msgs.values()):
-        raise BagFormatError(f"nothing recoverable in {src.path}: no complete message "
-                             f"({', '.join(f.name for f in src.files)})")
+    if not any(m.log_ns for s in scans for cid, m in s.msgs.items() if cid in s.channels):
+        raise BagFormatError(f"nothing recoverable in {src.path}: no complete message on a "
+                             f"known channel ({', '.join(f.name for f in src.files)})")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".recovering", dir=out.parent))
     tmp.chmod(0o755)
@@ -221,17 +227,19 @@ def _report(src: BagSource, out: Path, scans: list[Scan], counts: dict, t0: int,
     windows = [w for st in stats for w in st.lost_windows_ns]
     lost_s = float(sum(stamp_ns_to_s(max(0, b - a)) for a, b in windows))
     kept = sum(counts.values())
+    orphaned = sum(len(m.log_ns) for s in scans for cid, m in s.msgs.items()
+                   if cid not in s.channels)
     claimed = _metadata_count(src)
     if claimed >= kept and claimed > 0:
         lost, estimate = claimed - kept, False
     else:
         span = stamp_ns_to_s(t1 - t0)
         rate = (kept - 1) / span if span > 0 else 0.0
-        lost, estimate = int(round(rate * lost_s)), True
+        lost, estimate = int(round(rate * lost_s)) + orphaned, True
     return RecoveryReport(
         src.path, out, counts, t0, t1, sum(st.chunks_ok for st in stats),
         sum(st.chunks_partial for st in stats), sum(st.chunks_damaged for st in stats),
-        lost_s, lost, estimate, sum(st.tail_bytes for st in stats),
+        lost_s, lost, estimate, orphaned, sum(st.tail_bytes for st in stats),
         all(st.has_footer for st in stats))
 
 

@@ -215,3 +215,38 @@ def test_writer_flushes_an_idle_chunk_within_its_interval(tmp_path):
         w.close()
         assert seen == expect, interval
         assert len(read_topic(bag, "/p")) == 20
+
+
+def _first_chunk_data(blob: bytes) -> int:
+    """Offset of the compressed records of the file's first chunk."""
+    import struct
+
+    pos = 8
+    while True:
+        op, length = struct.unpack_from("<BQ", blob, pos)
+        if op == 0x06:
+            (clen,) = struct.unpack_from("<I", blob, pos + 9 + 28)
+            return pos + 9 + 32 + clen + 8
+        pos += 9 + length
+
+
+@pytest.mark.parametrize("with_footer", [True, False])
+def test_a_damaged_first_chunk_loses_its_channels_only_without_a_summary(whole, tmp_path,
+                                                                         with_footer):
+    bag, _ = whole
+    blob = bytearray(next(bag.glob("*.mcap")).read_bytes())
+    at = _first_chunk_data(bytes(blob))
+    blob[at + 8: at + 72] = bytes(64)  # the chunk that holds the schema and channel records
+    if not with_footer:
+        blob = blob[: int(len(blob) * 0.9)]
+    d = tmp_path / "damaged.mcap"
+    d.write_bytes(bytes(blob))
+    if with_footer:  # the summary repeats schemas and channels: every other chunk is kept
+        rep = recover_bag(d, tmp_path / "fixed")
+        assert rep.chunks_damaged == 1 and rep.orphaned == 0
+        assert 2 * N - 400 < rep.messages < 2 * N
+        assert rosbags_counts(tmp_path / "fixed") == rep.counts
+    else:  # nothing says what the later messages are: refused, one clear error
+        with pytest.raises(BagFormatError, match="nothing recoverable"):
+            recover_bag(d, tmp_path / "fixed")
+        assert not (tmp_path / "fixed").exists()
