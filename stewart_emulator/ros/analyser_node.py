@@ -108,7 +108,7 @@ class AnalyserNode(Node):
         self.updates, self.last_doc, self.last_error = 0, None, ""
         self._found_period = 0.0
         self._timer = self.create_timer(self.update_s, self.update)
-        self._diag = Diagnostics(self, "stewart_emulator: analyser_node", self._status)
+        self._diag = Diagnostics(self, self._status)
         self.add_on_set_parameters_callback(self._on_set)
         self.get_logger().info(
             f"analysing {self.output_topic} ({self.output_type}) over {self.input_topic}, "

@@ -3,13 +3,13 @@
 Signals (``core/signals.py``): multisines in the acceleration domain, exponential sweeps, a
 horizontal circle, steps, CSV replay — given as a ``signal`` parameter in YAML flow form, e.g.
 ``--ros-args -p "signal:='{type: multisine, dof: heave}'"`` (quoted, so that rcl reads it as
-a string), or as a ``scenario`` file's signal
-list.  A signal the MPI platform cannot perform (Table 1) is refused at start with one line.
+a string), or as a ``scenario`` file's signal list.  A signal the MPI platform cannot perform
+(Table 1) is refused at start with one line.
 
 Publishes ``stewart/setpoint`` (relative: ``/stewart/setpoint``, or inside the node's
 namespace).  Stamps lie on a fixed grid ``t0 + k / rate_hz``; after a late callback every
-missed sample is published with its own stamp.  When the signal ends the node holds the neutral pose and sets
-``finished``.
+missed sample is published with its own stamp.  When the signal ends the node holds the
+neutral pose and sets ``finished``.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ class CommandNode(Node):
         self._t0: float | None = None
         self._k = 0
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
-        self._diag = Diagnostics(self, "stewart_emulator: command_node", lambda: {
+        self._diag = Diagnostics(self, lambda: {
             "signal": self.signal.describe(), "published": self.published,
             "finished": self.finished})
         self.get_logger().info(

@@ -122,7 +122,7 @@ class EmulatorNode(Node):
                                        STREAM_QOS)
         self.emulator.start(self._now_s())
         self._timer = self.create_timer(1.0 / self.cfg.rate_hz, self._on_tick)
-        self._diag = Diagnostics(self, "stewart_emulator: emulator_node", self._diag_values,
+        self._diag = Diagnostics(self, self._diag_values,
                                  level=self._diag_level)
         self.get_logger().info(
             f"emulating {self.emulator.model.describe()} at {self.cfg.rate_hz:g} Hz: "

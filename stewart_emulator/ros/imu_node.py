@@ -62,8 +62,8 @@ class ImuNode(Node):
             self.create_subscription(typ, PLATFORM_TOPIC.format(kind),
                                      lambda m, k=kind: self._on_platform(k, m), STREAM_QOS)
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
-        self._diag = Diagnostics(self, "stewart_emulator: imu_node", lambda: {
-            "profile": prof.name, "host": host_m.describe(), **{
+        self._diag = Diagnostics(self, lambda: {
+            "profile": prof.name, "host": host_m.describe(), "received": self.received, **{
                 f"published_{k}": v for k, v in self.published.items()}})
         self.get_logger().info(
             f"IMU {prof.name} on host {host_m.describe()} at {self.rate_hz:g} Hz, "

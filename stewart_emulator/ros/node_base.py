@@ -23,7 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -97,13 +97,17 @@ def accept() -> SetParametersResult:
 
 
 class Diagnostics:
-    """Publishes one DiagnosticStatus per node on ``/diagnostics`` at ``period_s``."""
+    """Publishes one DiagnosticStatus per node on ``/diagnostics`` at ``period_s``.
 
-    def __init__(self, node: Node, name: str, values: Callable[[], dict[str, Any]],
+    The status is named ``stewart_emulator: <node>``, with the node's namespace when it has
+    one (``stewart_emulator: sim2/emulator_node``), so namespaced pipelines stay apart.
+    """
+
+    def __init__(self, node: Node, values: Callable[[], dict[str, Any]],
                  level: Callable[[], tuple[int, str]] | None = None,
                  period_s: float = 1.0) -> None:
         self._node = node
-        self._name = name
+        self._name = f"stewart_emulator: {node.get_fully_qualified_name().lstrip('/')}"
         self._values = values
         self._level = level or (lambda: (DiagnosticStatus.OK, "ok"))
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
@@ -176,15 +180,15 @@ def run_node(factory: Callable[[], Node], args: Iterable[str] | None = None) -> 
         module = sys.modules.get(getattr(factory, "__module__", ""), None)
         print(usage(name, getattr(module, "__doc__", None), getattr(factory, "PARAMS", ())))
         return 0
-    from stewart_emulator.ros.executors import make_executor
-
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = _StopOnSignal()
     node = executor = None
     reason = "shutdown"
     try:
         node = factory()
-        executor = make_executor(node.context)
+        # The classic executor: the events executor, driven by spin_once, was seen to starve
+        # a standalone emulator_node's 1 s diagnostics timer behind its 250 Hz tick timer.
+        executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
         while stop.received is None and not getattr(node, "done", False):
             executor.spin_once(timeout_sec=0.1)

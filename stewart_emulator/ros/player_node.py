@@ -73,7 +73,7 @@ class PlayerNode(Node):
         self._log0 = self.items[0][2]
         self._wall0: int | None = None
         self._timer = self.create_timer(0.001, self._on_tick)
-        self._diag = Diagnostics(self, "stewart_emulator: player_node", lambda: {
+        self._diag = Diagnostics(self, lambda: {
             "published": self.published, "total": len(self.items), "finished": self.finished})
         span_s = (self.items[-1][2] - self._log0) * 1e-9
         self.get_logger().info(
@@ -88,8 +88,8 @@ class PlayerNode(Node):
 
     def summary(self) -> str:
         """What the node did (for the log line at stop)."""
-        loops = f" and {self.loops} full loops" if self.loop else ""
-        return f"published {self.published} of {len(self.items)} messages{loops}"
+        loops = f", {self.loops} full loops" if self.loop else ""
+        return f"published {self.published} messages ({len(self.items)} in the bag{loops})"
 
     def close(self) -> None:
         """Give reliable subscribers up to 1 s to acknowledge what was published."""

@@ -62,8 +62,8 @@ class RecorderNode(Node):
         self._closed = False
         self._discover()
         self._timer = self.create_timer(0.2, self._discover)
-        self._diag = Diagnostics(self, "stewart_emulator: recorder_node",
-                                 lambda: {f"recorded {k}": v for k, v in self.received.items()})
+        self._diag = Diagnostics(self, lambda: {f"recorded {k}": v
+                                                for k, v in self.received.items()})
         self.get_logger().info(f"recording to {out}: {', '.join(self.wanted)}"
                                + (" and every other topic" if self.record_all else ""))
 
