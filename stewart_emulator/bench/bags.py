@@ -5,6 +5,8 @@
   ``rosbags_raw_read_msgs_per_s`` (rosbags only iterating the raw messages).
 * ``rosbags_path_msgs_per_s``: the same recording as a sqlite3 bag, read into the same series
   through the general (rosbags) path; baseline ``rosbags_raw_read_sqlite3_msgs_per_s``.
+  ``rosbags_path_mcap_msgs_per_s``: the general path forced on the MCAP bag (what the fast
+  path saves).
 * ``bag_write_msgs_per_s``: :class:`BagWriter` throughput with the default flush interval
   (0.05 s); baselines ``bag_write_flush_0p5s_msgs_per_s`` (the old 0.5 s) and
   ``bag_write_unflushed_msgs_per_s`` (chunks closed by size only).
@@ -66,8 +68,9 @@ def load_figures(tmp: Path, n_msgs: int) -> dict[str, float]:
     from rosbags.rosbag2.enums import StoragePlugin
     from rosbags.typesys import Stores, get_typestore
 
-    from stewart_emulator.io import cdr
-    from stewart_emulator.io.bag import BagWriter, read_topics
+    from stewart_emulator.io import cdr, rosbags_reader
+    from stewart_emulator.io.bag import BagWriter, decode_raw, read_topics
+    from stewart_emulator.io.source import open_source
 
     bag, db3 = tmp / "bag", tmp / "db3"
     stamps, vals, imu = _series(n_msgs // 2)
@@ -95,8 +98,14 @@ def load_figures(tmp: Path, n_msgs: int) -> dict[str, float]:
                     pass
         return go
 
+    def general_path_on_mcap() -> None:
+        raws = rosbags_reader.read_raw(open_source(bag), set(TOPICS))
+        for t in TOPICS:
+            decode_raw(t, raws[t])
+
     return {
         "bag_load_msgs_per_s": _rate(n, lambda: read_topics(bag, TOPICS)),
+        "rosbags_path_mcap_msgs_per_s": _rate(n, general_path_on_mcap),
         "rosbags_deserialize_msgs_per_s": _rate(n, deserialize),
         "rosbags_raw_read_msgs_per_s": _rate(n, raw_read(bag)),
         "rosbags_path_msgs_per_s": _rate(n, lambda: read_topics(db3, TOPICS)),

@@ -402,7 +402,9 @@ def _uniform_cdr(raw: RawTopic) -> np.ndarray | None:
     return p
 
 
-def _decode(topic: str, raw: RawTopic) -> TimeSeries:
+def decode_raw(topic: str, raw: RawTopic) -> TimeSeries:
+    """One topic's raw payloads as a :class:`TimeSeries` (sorted by stamp, duplicates
+    dropped); BagFormatError when its type is not a time-series type or a payload is bad."""
     fields = cdr.FIELDS.get(raw.msgtype)
     if fields is None:
         raise BagFormatError(f"topic {topic} has type {raw.msgtype}, which is not a time "
@@ -453,7 +455,7 @@ def read_topics(path: str | Path, topics: Iterable[str]) -> dict[str, TimeSeries
     if missing:
         have = ", ".join(sorted(list_topics(path))) or "none"
         raise BagFormatError(f"bag {path} has no topic {missing[0]} (topics: {have})")
-    return {t: _decode(t, raws[t]) for t in topics}
+    return {t: decode_raw(t, raws[t]) for t in topics}
 
 
 def read_topic(path: str | Path, topic: str) -> TimeSeries:
@@ -479,4 +481,4 @@ def count_by_topic(raws: dict[str, RawTopic]) -> dict[str, int]:
 
 
 __all__ = ["BagWriter", "read_topic", "read_topics", "list_topics", "topic_counts", "iter_raw",
-           "read_raw", "schema_text", "write_metadata", "TopicRecord", "qos_yaml"]
+           "read_raw", "decode_raw", "schema_text", "write_metadata", "TopicRecord", "qos_yaml"]
