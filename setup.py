@@ -36,7 +36,11 @@ setup(
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy", "scipy", "numba", "pyyaml", "matplotlib", "mcap",
                       "zstandard", "rosbags", *ROS_WHEELS],
-    extras_require={"test": ["pytest"]},
+    # "test": pytest, and colcon with ament_index_python for the workspace test
+    # (test/test_workspace.py builds the package with colcon and runs it via the ament index)
+    extras_require={"test": ["pytest", "colcon-core", "colcon-ros", "colcon-python-setup-py",
+                             "colcon-package-information", "colcon-recursive-crawl",
+                             "colcon-parallel-executor", "ros-jazzy-ament-index-python"]},
     zip_safe=False,
     maintainer="stewart_emulator maintainers",
     maintainer_email="stewart-emulator@example.org",

@@ -3,7 +3,8 @@
     ros2 launch stewart_emulator stewart_emulator.launch.py model:=/path/model.yaml bag:=out/bag
 
 Starts command_node (heave multisine unless ``signal`` is given), emulator_node, imu_node and,
-when ``bag`` is set, recorder_node.
+when ``bag`` is set, recorder_node, all in ``namespace`` (default: none, so the topics are
+``/stewart/...``; ``namespace:=sim2`` moves them to ``/sim2/stewart/...``).
 """
 
 from launch import LaunchDescription
@@ -11,6 +12,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 
 
 def generate_launch_description():
@@ -23,17 +25,25 @@ def generate_launch_description():
         DeclareLaunchArgument("host", default_value="srs"),
         DeclareLaunchArgument("imu_profile", default_value="mpi_imu"),
         DeclareLaunchArgument("bag", default_value="", description="record to this bag dir"),
+        DeclareLaunchArgument("namespace", default_value="", description="namespace of all nodes"),
     ]
-    lc = LaunchConfiguration
+    pkg = {"package": "stewart_emulator", "namespace": LaunchConfiguration("namespace"),
+           "output": "screen"}
     return LaunchDescription(args + [
-        Node(package="stewart_emulator", executable="emulator_node", parameters=[{
-            "model": lc("model"), "fb_hz": lc("fb_hz"), "tau_s": lc("tau_s"),
-            "rate_hz": lc("rate_hz")}]),
-        Node(package="stewart_emulator", executable="imu_node", parameters=[{
-            "host": lc("host"), "profile": lc("imu_profile")}]),
-        Node(package="stewart_emulator", executable="command_node", parameters=[{
-            "signal": lc("signal"), "wait_for_subscribers": 1}]),
-        Node(package="stewart_emulator", executable="recorder_node",
-             parameters=[{"output": lc("bag")}],
-             condition=IfCondition(PythonExpression(["'", lc("bag"), "' != ''"]))),
+        Node(executable="emulator_node", parameters=[{
+            "model": arg("model", str), "fb_hz": arg("fb_hz", float),
+            "tau_s": arg("tau_s", float), "rate_hz": arg("rate_hz", float)}], **pkg),
+        Node(executable="imu_node", parameters=[{
+            "host": arg("host", str), "profile": arg("imu_profile", str)}], **pkg),
+        Node(executable="command_node", parameters=[{
+            "signal": arg("signal", str), "wait_for_subscribers": 1}], **pkg),
+        Node(executable="recorder_node", parameters=[{"output": arg("bag", str)}],
+             condition=IfCondition(PythonExpression(
+                 ["'", LaunchConfiguration("bag"), "' != ''"])), **pkg),
     ])
+
+
+def arg(name, value_type):
+    """A launch argument as a parameter of a fixed type (a string stays a string, not YAML:
+    the signal's mapping and an empty model path; ``rate_hz:=500`` is still a float)."""
+    return ParameterValue(LaunchConfiguration(name), value_type=value_type)
