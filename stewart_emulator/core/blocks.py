@@ -212,6 +212,14 @@ class Block:
         times it on a log scale."""
         return {n: _spec_starts(s) for n, s in cls.PARAMS.items() if not s.integer}
 
+    @classmethod
+    def diagnosis_bounds(cls, ctx: DiagnosisContext) -> dict[str, tuple[float, float]]:
+        """Fit bounds narrower than the parameter specs: the physically plausible region
+        (by default, corner frequencies within :data:`BAND` of the measured lines).  A fit
+        that ends on one of these bounds is "at its bound"."""
+        lo, hi = ctx.band_hz
+        return {n: (lo / BAND, hi * BAND) for n in cls.CORNERS}
+
     def plausible(self, ctx: DiagnosisContext) -> bool:
         """Whether the fitted block shows its own signature in the measured band (a block
         that only mimics another one there is never the verdict): by default, every corner

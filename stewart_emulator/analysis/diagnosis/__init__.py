@@ -17,7 +17,7 @@ from stewart_emulator.analysis.diagnosis.candidates import (  # noqa: F401
     Pair, Param, Refit, Simulated, bias_factory, cross_factory, linear_factory,
     nonlinear_factory, refit_factory)
 from stewart_emulator.analysis.diagnosis.engine import (  # noqa: F401
-    BIC_TIE, EXPLAINED_CHI2, P_DISTORTION, Diagnosis, choose, diagnose, discriminating_test,
+    BIC_TIE, CHI2_TIE, EXPLAINED_CHI2, P_DISTORTION, Diagnosis, choose, diagnose, discriminating_test,
     fit_library, fit_pairs, nonlinearity)
 from stewart_emulator.analysis.diagnosis.fitting import (  # noqa: F401
     MIN_FALL, MIN_FALL_ABS, P_SIGNIFICANT, CandidateFit, fit_candidate)

@@ -39,6 +39,16 @@ class Param:
     name: str
     spec: ParamSpec
     starts: tuple[float, ...]
+    #: fit bounds inside the spec's (the effect's plausible region), None: the spec's
+    bounds: tuple[float, float] | None = None
+
+    @property
+    def lo(self) -> float:
+        return self.spec.lo if self.bounds is None else max(self.spec.lo, self.bounds[0])
+
+    @property
+    def hi(self) -> float:
+        return self.spec.hi if self.bounds is None else min(self.spec.hi, self.bounds[1])
 
 
 def context(problem: Problem, old: Block | None = None, to: str | None = None
@@ -105,14 +115,32 @@ class Candidate:
 def _offline_ok(problem: Problem, block: Block) -> bool:
     """A block whose signature includes power between the test lines (a slow
     sample-and-hold's images) is refuted when it would put :data:`OFFLINE_FACTOR` times more
-    there than the measurement shows (first run, driven DOF)."""
-    run, states = problem.meas.runs[0], problem.base_states[0]
-    _, x, _ = sensed(run, problem.dof, through(block.with_dofs([problem.dof]), run.sim_dt_s,
-                                                 states))
-    _, x0, _ = sensed(run, problem.dof, states)
-    predicted = offline_power(run, problem.dof, x) - offline_power(run, problem.dof, x0)
-    measured = offline_power(run, problem.dof, run.out[problem.dof][1])
+    there than the measurement shows (first run, driven DOF).  The block is placed where its
+    images are weakest, at the chain's input (a slower stage feeding the platform), so that
+    the refutation never rests on a placement the data do not demand."""
+    run, dof = problem.meas.runs[0], problem.dof
+    with_block = Model("offline", (block.with_dofs([dof]),) + problem.model.blocks)
+    j = dof_index(dof)
+    states = tuple(x[:, j] for x in simulate_states(with_block, run))
+    _, x, _ = sensed(run, dof, states)
+    _, x0, _ = sensed(run, dof, problem.base_states[0])
+    predicted = offline_power(run, dof, x) - offline_power(run, dof, x0)
+    measured = offline_power(run, dof, run.out[dof][1])
     return predicted <= OFFLINE_FACTOR * measured
+
+
+def _class_params(cls: type[Block], problem: Problem, fixed: dict) -> tuple[Param, ...]:
+    """An effect's fitted parameters, start values and plausible bounds (from its class)."""
+    ctx = context(problem)
+    starts, bounds = cls.diagnosis_starts(ctx), cls.diagnosis_bounds(ctx)
+    out = []
+    for n in starts:
+        if n in fixed:
+            continue
+        p = Param(n, cls.PARAMS[n], (), bounds.get(n))
+        s = tuple(float(np.clip(v, p.lo, p.hi)) for v in starts[n])
+        out.append(Param(n, p.spec, tuple(dict.fromkeys(s)), p.bounds))
+    return tuple(out)
 
 
 class AddLinear(Candidate):
@@ -124,9 +152,7 @@ class AddLinear(Candidate):
         self.nests = cls.nests
 
     def params(self, problem):
-        starts = self.cls.diagnosis_starts(context(problem))
-        return tuple(Param(n, self.cls.PARAMS[n], tuple(starts[n])) for n in starts
-                     if n not in self.fixed)
+        return _class_params(self.cls, problem, self.fixed)
 
     def block(self, values: dict, dof: str) -> Block:
         return self.cls(dofs=[dof], **{**self.fixed, **values})
@@ -343,9 +369,7 @@ class AddNonlinear(Candidate):
         self.fixed = dict(fixed or {})
 
     def params(self, problem):
-        starts = self.cls.diagnosis_starts(context(problem))
-        return tuple(Param(n, self.cls.PARAMS[n], tuple(starts[n])) for n in starts
-                     if n not in self.fixed)
+        return _class_params(self.cls, problem, self.fixed)
 
     def block(self, values, dof):
         return self.cls(dofs=[dof], **{**self.fixed, **values})
@@ -420,7 +444,8 @@ class Pair(Candidate):
         for tag, cand in (("1:", self.first), ("2:", self.second)):
             for p in cand.params(problem):
                 s = self.start_values.get(tag + p.name)
-                out.append(Param(tag + p.name, p.spec, (s,) if s is not None else p.starts))
+                out.append(Param(tag + p.name, p.spec, (s,) if s is not None else p.starts,
+                                 p.bounds))
         return tuple(out)
 
     def predict(self, problem, values):
@@ -469,7 +494,7 @@ class Simulated(Candidate):
         return self.inner.structure_cost
 
     def params(self, problem):
-        return tuple(Param(p.name, p.spec, (self.values[p.name],))
+        return tuple(Param(p.name, p.spec, (self.values[p.name],), p.bounds)
                      for p in self.inner.params(problem))
 
     def predict(self, problem, values):

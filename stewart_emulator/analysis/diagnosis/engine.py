@@ -2,8 +2,8 @@
 look-alikes.
 
 1. Every candidate of the library is fitted and scored (:mod:`.fitting`).
-2. **Honest ambiguity.**  Significant candidates whose BIC lies within :data:`BIC_TIE` of the
-   best explain the data alike.  Among them the verdict is the simplest physically plausible
+2. **Honest ambiguity.**  Significant candidates whose chi-square lies within :data:`CHI2_TIE`
+   (scaled by the best fit's reduced chi-square) of the best explain the data alike.  Among them the verdict is the simplest physically plausible
    one: no parameter at its bound, one effect before two, a refit of a block the model has
    before a new block, fewer parameters, then the lower BIC.  The others are
    ``alternatives``, and :func:`discriminating_test` says which experiment separates them,
@@ -46,9 +46,13 @@ EXPLAINED_CHI2 = 3.0
 #: Simulated (expensive) candidates polished to their optimum; the others are scored at the
 #: best point of their start grid.
 N_POLISH = 3
-#: Candidates whose BIC lies within this of the best explain the data alike (a difference
-#: under 6 is at most "positive" evidence on Kass and Raftery's scale).
+#: A pair must lower the BIC of the best single by more than this (over 6 is "strong"
+#: evidence on Kass and Raftery's scale).
 BIC_TIE = 6.0
+#: Candidates whose chi-square exceeds the best's by at most this (times the best's reduced
+#: chi-square) explain the data alike: the 95 % point of chi-square with two degrees of
+#: freedom.
+CHI2_TIE = 5.99
 #: First members tried for pairs, and second members kept per first.
 PAIR_FIRSTS = 4
 PAIR_SECONDS = 3
@@ -231,14 +235,25 @@ def simplicity(fit: CandidateFit) -> tuple:
     return (bool(fit.at_bound), c.n_blocks, c.action != "refit", fit.n_params, fit.bic)
 
 
-def choose(fits: Sequence[CandidateFit]) -> tuple[CandidateFit | None, list[CandidateFit]]:
-    """The verdict among significant ``fits`` and its look-alikes (module docstring, 2)."""
+def ties(fits: Sequence[CandidateFit], n: int) -> list[CandidateFit]:
+    """The significant ``fits`` that explain the data as well as the best one, simplest
+    first: their chi-square exceeds the lowest by at most :data:`CHI2_TIE` times the best
+    fit's reduced chi-square (at least one), i.e. the measurement cannot tell them apart."""
     sig = [f for f in fits if f.significant]
     if not sig:
+        return []
+    best = min(sig, key=lambda f: f.chi2)
+    s2 = max(1.0, best.chi2 / max(n - best.n_params, 1))
+    return sorted((f for f in sig if f.chi2 - best.chi2 <= CHI2_TIE * s2), key=simplicity)
+
+
+def choose(fits: Sequence[CandidateFit], n: int) -> tuple[CandidateFit | None,
+                                                           list[CandidateFit]]:
+    """The verdict among significant ``fits`` and its look-alikes (module docstring, 2)."""
+    alike = ties(fits, n)
+    if not alike:
         return None, []
-    best = min(f.bic for f in sig)
-    ties = sorted((f for f in sig if f.bic - best <= BIC_TIE), key=simplicity)
-    return ties[0], ties[1:]
+    return alike[0], alike[1:]
 
 
 def _against_nested(fit: CandidateFit, fits: list, n: int) -> CandidateFit:
@@ -312,12 +327,9 @@ def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
             ok = (f_test(f.chi2, pc.chi2, k2, n, pc.n_params) < P_SIGNIFICANT
                   and pc.significant)
             pairs.append(dataclasses.replace(pc, significant=ok))
-    sig = [p for p in pairs if p.significant]
-    if not sig:
-        return []
-    best = min(p.bic for p in sig)
-    return sorted((p for p in sig if p.bic - best <= BIC_TIE), key=simplicity) + sorted(
-        (p for p in sig if p.bic - best > BIC_TIE), key=lambda p: p.bic)
+    alike = ties(pairs, n)
+    return alike + sorted((p for p in pairs if p.significant and p not in alike),
+                          key=lambda p: p.bic)
 
 
 def _split_pair(problem: Problem, pf: CandidateFit) -> tuple[CandidateFit, CandidateFit]:
@@ -455,20 +467,20 @@ def diagnose(meas: Measurement, model: Model, factories: Sequence[Factory] | Non
     problem = Problem.build(meas, model)
     base = misfit(meas, problem.base_pred)
     fits = fit_library(problem, base, CANDIDATE_FACTORIES if factories is None else factories)
-    verdict, alts = choose(fits)
+    verdict, alts = choose(fits, meas.real_dof)
     nxt, pair_error = None, None
     n = meas.real_dof
     if pairs and verdict is not None and verdict.chi2 / max(n - verdict.n_params, 1) \
             > EXPLAINED_CHI2:
         found = fit_pairs(problem, fits, base)
-        if found and found[0].bic < verdict.bic - BIC_TIE:
+        if found and min(p.bic for p in found) < verdict.bic - BIC_TIE:
             best = found[0]
             verdict, nxt = _split_pair(problem, best)
             pair_error = best.error
             verdict = dataclasses.replace(verdict, evidence=(
                 f"{verdict.evidence}; with {nxt.candidate.label()} next, the pair explains "
                 f"the data (error {best.error:.3g})"))
-            alts = [p for p in found[1:] if p.bic - best.bic <= BIC_TIE][:3]
+            alts = [p for p in ties(found, n) if p is not best][:3]
     if verdict is not None:
         verdict = _refine_by_simulation(problem, verdict, base)
         fits = [verdict] + [f for f in fits if f.candidate is not verdict.candidate]

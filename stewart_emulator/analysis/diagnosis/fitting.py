@@ -94,8 +94,9 @@ def _from_z(spec: ParamSpec, z: float) -> float:
     return math.exp(min(max(z, -700.0), 700.0)) if spec.log else z
 
 
-def _z_bounds(spec: ParamSpec) -> tuple[float, float]:
-    lo, hi = lsq.log_axis(spec.lo, spec.hi) if spec.log else (spec.lo, spec.hi)
+def _z_bounds(p: Param) -> tuple[float, float]:
+    spec = p.spec
+    lo, hi = lsq.log_axis(p.lo, p.hi) if spec.log else (p.lo, p.hi)
     eps = 1e-9 * max(1.0, abs(hi - lo)) if math.isfinite(hi - lo) else 1e-9
     return (lo + eps if math.isfinite(lo) else -1e9, hi - eps if math.isfinite(hi) else 1e9)
 
@@ -107,16 +108,22 @@ def _start_points(params: tuple[Param, ...]) -> list[np.ndarray]:
 
 
 def at_bound(params: tuple[Param, ...], values: dict) -> tuple[str, ...]:
-    """Names of the parameters fitted within :data:`AT_BOUND` of a finite bound of theirs
-    (a fit that ran into its bound stands in for something else)."""
+    """Names of the parameters fitted at a finite bound of theirs (a fit that ran into its
+    bound stands in for something else): within :data:`AT_BOUND` of the axis on a log axis,
+    within that fraction of the bound's (or the value's) magnitude on a linear one."""
     out = []
     for p in params:
-        lo, hi = (p.spec.lo, p.spec.hi)
-        if not (math.isfinite(lo) and math.isfinite(hi)) or (p.spec.log and lo <= 0):
-            continue
-        z, zl, zh = (_to_z(p.spec, values[p.name]), _to_z(p.spec, lo), _to_z(p.spec, hi))
-        if zh > zl and min(z - zl, zh - z) <= AT_BOUND * (zh - zl):
-            out.append(p.name)
+        v = values[p.name]
+        for b in (p.lo, p.hi):
+            if not math.isfinite(b):
+                continue
+            if p.spec.log and b > 0:
+                near = abs(math.log(max(v, 1e-300) / b)) <= AT_BOUND
+            else:
+                near = abs(v - b) <= AT_BOUND * max(abs(b), abs(v)) or abs(v - b) < 1e-12
+            if near:
+                out.append(p.name)
+                break
     return tuple(out)
 
 
@@ -138,7 +145,7 @@ def setup(problem: Problem, cand: Candidate) -> Setup | None:
     params = cand.params(problem)
     if not params:
         return None
-    lo, hi = zip(*(_z_bounds(p.spec) for p in params))
+    lo, hi = zip(*(_z_bounds(p) for p in params))
 
     def values(z):
         return {p.name: _from_z(p.spec, float(zi)) for p, zi in zip(params, z)}

@@ -38,7 +38,13 @@ class Delay(DelayLike):
 
     effect = "delay"
     summary = "pure transport delay"
+    offer = "linear"
     PARAMS = {"tau_s": ParamSpec("s", lo=0.0, hi=10.0, guess=0.02, doc="delay")}
+
+    def evidence(self, ctx):
+        extra = self.tau_s - (ctx.old.tau_s if ctx.old is not None else 0.0)
+        return (f"phase lag grows linearly with frequency: {1e3 * extra:+.1f} ms of "
+                f"unmodelled delay")
 
     @property
     def delay_s(self) -> float:

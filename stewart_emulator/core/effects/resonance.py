@@ -30,6 +30,10 @@ class Resonance(LinearBlock):
     def diagnosis_starts(cls, ctx):
         return {"freq_hz": (3.0, 6.0, 10.0), "damping": (0.15, 0.5)}
 
+    @classmethod
+    def diagnosis_bounds(cls, ctx):
+        return {**super().diagnosis_bounds(ctx), "damping": (0.01, PEAK_DAMPING)}
+
     def plausible(self, ctx):
         """In band, and damped lightly enough to have a magnitude peak (a mode above 1/sqrt(2)
         damping is a low-pass)."""
