@@ -7,10 +7,12 @@
 #     Opportunity for Technological Pull", AIAA-2006-6248, 2006.
 #   - Advani, S. K., Hosman, R. J. A. W., and Potter, M., "Objective Motion Fidelity
 #     Qualification in Flight Training Simulators", AIAA-2007-6802, 2007.
-# The polygons below are shaped so that the statements of Nieuwenhuizen et al. (shared/seed,
-# Section IV.D, Fig. 8) hold: the SRS (gain about 1, about 24 ms delay, a slight resonance near
-# 10 Hz) lies inside the high-fidelity region up to about 21 rad/s, and the MPI platform with its
-# default 1 Hz platform filter leaves it above about 3 rad/s.  Replace the vertices with the
+# The polygons below are shaped so that the statements of Nieuwenhuizen et al. ("Implementation
+# and validation of a model of the MPI Stewart platform", AIAA,
+# Section IV.D, Fig. 8) hold: the SRS (gain about 1, about 24 ms delay, a slight resonance: the
+# one host definition, core/imu.py HOST_PRESETS["srs"], whose 14 Hz / damping 0.1 mode is
+# ASSUMED) lies inside the high-fidelity region up to about 21 rad/s (21-30 rad/s), and the
+# MPI platform with its default 1 Hz platform filter leaves it above about 3 rad/s.  Replace the vertices with the
 # published boundaries when they are at hand; the loader accepts any number of regions
 # (best first) with any polygon.
 name: advani_hosman_approx

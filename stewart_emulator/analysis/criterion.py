@@ -2,7 +2,10 @@
 
 ``load_criterion(path=None) -> Criterion`` reads ``config/criteria/advani_hosman.yaml`` by
 default (an approximation, see that file); ``Criterion.check(df) -> CriterionResult`` tells per
-line which region (best first) holds the describing function's (phase, gain) point.
+line which region (best first) holds the describing function's line *with its 95 % interval*:
+a line counts as inside a region only when its whole interval box (phase interval x gain
+interval in dB) is inside; ``point_region`` holds the region of the point estimate alone, and
+``uncertain`` marks lines whose point is inside the best region but whose interval is not.
 ``CriterionResult.plot(ax=None)`` draws the regions and the points.
 """
 
@@ -83,13 +86,41 @@ class Criterion:
                    str(data.get("source", "")).strip(), bool(data.get("approximation", False)))
 
     def check(self, df: DescribingFunction) -> "CriterionResult":
-        """Region of each line of ``df`` (``-1`` = outside every region)."""
+        """Region of each line of ``df`` (``-1`` = outside every region).
+
+        A line is in a region only when its 95 % interval box is: the four corners
+        ``(phase_lo|hi, gain_lo|hi)`` and the point lie inside (exact for the convex polygons
+        of the shipped file; for a non-convex one, the corners are a close approximation).
+        A gain interval reaching 0 (no lower bound) is outside every region.
+        """
         gain_db = 20 * np.log10(np.maximum(df.gain, 1e-12))
         phase = nichols_phase_deg(df.response)
+        ph_box, g_box = interval_box(df, phase)
+        point = np.full(df.freq_hz.shape, -1, int)
         region = np.full(df.freq_hz.shape, -1, int)
         for i in reversed(range(len(self.regions))):
-            region[self.regions[i].contains(phase, gain_db)] = i
-        return CriterionResult(self, df.dof, df.freq_hz.copy(), phase, gain_db, region)
+            reg = self.regions[i]
+            point[reg.contains(phase, gain_db)] = i
+            whole = reg.contains(phase, gain_db)
+            for pc in (0, 1):
+                for gc in (0, 1):
+                    whole &= reg.contains(ph_box[:, pc], g_box[:, gc])
+            region[whole] = i
+        return CriterionResult(self, df.dof, df.freq_hz.copy(), phase, gain_db, region,
+                               ph_box, g_box, point)
+
+
+def interval_box(df: DescribingFunction, phase_deg: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Per line, the 95 % interval as ``(phase (m, 2) deg, gain (m, 2) dB)`` on the Nichols
+    axes (the phase interval moved onto the unwrapped ``phase_deg``)."""
+    phase = nichols_phase_deg(df.response) if phase_deg is None else phase_deg
+    ph_ci = np.asarray(df.phase_ci95_deg, float)
+    ph_box = phase[:, None] + (ph_ci - np.asarray(df.phase_deg, float)[:, None])
+    g_ci = np.asarray(df.gain_ci95, float)
+    with np.errstate(divide="ignore"):
+        g_box = 20 * np.log10(np.maximum(g_ci, 1e-12))
+    return ph_box, g_box
 
 
 def nichols_phase_deg(response: np.ndarray) -> np.ndarray:
@@ -107,11 +138,20 @@ class CriterionResult:
     phase_deg: np.ndarray
     gain_db: np.ndarray
     region: np.ndarray
+    phase_box_deg: np.ndarray | None = None  # (m, 2) the line's 95 % phase interval
+    gain_box_db: np.ndarray | None = None  # (m, 2) the line's 95 % gain interval (dB)
+    point_region: np.ndarray | None = None  # region of the point estimate alone
 
     @property
     def inside(self) -> np.ndarray:
-        """Lines inside the best (first) region."""
+        """Lines inside the best (first) region, interval and all."""
         return self.region == 0
+
+    @property
+    def uncertain(self) -> np.ndarray:
+        """Lines whose point estimate is in the best region but whose interval is not."""
+        pr = self.region if self.point_region is None else self.point_region
+        return (pr == 0) & (self.region != 0)
 
     @property
     def max_freq_inside_hz(self) -> float:
@@ -131,8 +171,11 @@ class CriterionResult:
                 "approximation": self.criterion.approximation,
                 "max_freq_inside_hz": self.max_freq_inside_hz,
                 "max_omega_inside_rad_s": 2 * np.pi * self.max_freq_inside_hz,
+                "rule": "a line is inside a region when its whole 95 % interval is",
                 "lines": [{"freq_hz": float(f), "region": self.region_name(i),
-                           "inside": bool(self.inside[i])}
+                           "inside": bool(self.inside[i]),
+                           "point_inside": bool((self.region if self.point_region is None
+                                                 else self.point_region)[i] == 0)}
                           for i, f in enumerate(self.freq_hz)]}
 
     def plot(self, ax=None, label: str | None = None):

@@ -1,10 +1,12 @@
 """``stewart-emulator table5``: a virtual re-run of the paper's Table 5.
 
 The reduced MPI model (fb 1, 5, 10 Hz, or none: the bare SRS) with tau 0 and 35 ms runs on an
-SRS-like host (24 ms in heave, 23 ms in pitch; ``--host srs`` uses the preset whose 14 Hz
-resonance plus shorter pure delays read as the same 24/23 ms) and is measured with
-the MPI IMU and the SRS IMU (5 Hz output filter and 22 ms more; its raw output skips the
-filter).  Each configuration is recorded to a bag (setpoint, platform pose, one IMU topic per
+SRS-like host (the preset ``srs_delay_only`` of :mod:`stewart_emulator.core.imu`: 24 ms in
+heave, 23 ms in pitch; ``--host srs`` uses the ASSUMED preset whose 14 Hz mode plus shorter pure
+delays read as the same 24/23 ms) and is measured with the MPI IMU and the SRS IMU (latencies
+identified from the paper's SRS-IMU rows, matched by its raw output; the filtered output adds a
+5 Hz Butterworth).  Each row is printed with the paper's value beside it where the paper has
+one.  Each configuration is recorded to a bag (setpoint, platform pose, one IMU topic per
 device) and analysed with the same code as ``stewart-emulator analyse``: the delay is fitted
 to the phase with fb held at the simulated value (a pure delay for the bare SRS).
 
@@ -38,6 +40,9 @@ DOFS_T5 = ("heave", "pitch")
 DEVICES = (("MPI IMU", "mpi_imu", False, "/stewart/imu/data"),
            ("SRS IMU", "srs_imu", False, "/stewart/imu/srs"),
            ("SRS IMU raw", "srs_imu", True, "/stewart/imu/srs_raw"))
+#: Which paper row each device row is compared with (the SRS IMU's Table 5 values are matched by
+#: its raw output; see core/imu.py PROFILES["srs_imu"]).
+PAPER_ROW = {"MPI IMU": "MPI IMU", "SRS IMU raw": "SRS IMU"}
 #: The paper's Table 5 (s): device -> config -> (heave tau0, heave tau35, pitch tau0, pitch tau35)
 PAPER: dict[str, dict[str, tuple[float, float, float, float]]] = {
     "MPI IMU": {"SRS": (0.024, 0.059, 0.023, 0.058), "1 Hz": (0.012, 0.048, 0.014, 0.051),
@@ -58,9 +63,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=1, help="IMU noise seed (default: 1)")
     p.add_argument("--rate", type=float, default=250.0, help="sample rate of the simulated "
                    "bags in Hz (default: 250)")
-    p.add_argument("--host", default="delays", help="host motion: 'delays' (24 ms heave, 23 ms "
-                   "pitch, as in the paper's Table 5) or a preset of core/imu.py such as 'srs' "
-                   "(adds a 10 Hz resonance) (default: delays)")
+    p.add_argument("--host", default="srs_delay_only", help="host motion, a preset of "
+                   "core/imu.py: 'srs_delay_only' (24 ms heave, 23 ms pitch, as the paper "
+                   "measured; alias 'delays') or 'srs' (ASSUMED: adds a 14 Hz mode, damping "
+                   "0.1) (default: srs_delay_only)")
 
 
 @dataclass(frozen=True)
@@ -93,21 +99,19 @@ def test_signal(n_periods: int):
 # --- batch simulation of the pipeline --------------------------------------------------------
 
 
-#: The host of Table 5: the SRS's delays only (24 ms translations, 23 ms rotations).
-HOST_T5 = {"name": "srs-delays", "blocks": [
-    {"effect": "delay", "tau_s": 0.024, "dofs": ["surge", "sway", "heave"]},
-    {"effect": "delay", "tau_s": 0.023, "dofs": ["roll", "pitch", "yaw"]}]}
+#: The host of Table 5: the preset of core/imu.py (the SRS's delays only).
+HOST_T5 = "srs_delay_only"
 
 
 def host(preset: str):
-    """``delays`` (:data:`HOST_T5`) or a :data:`stewart_emulator.core.imu.HOST_PRESETS` name."""
+    """A :data:`stewart_emulator.core.imu.HOST_PRESETS` name (``delays``: :data:`HOST_T5`)."""
     from stewart_emulator.core.imu import host_model
 
     return host_model(HOST_T5 if preset == "delays" else preset)
 
 
 def simulate_bag(bag: Path, model, n_periods: int, seed: int, rate_hz: float = 250.0,
-                 host_preset: str = "delays") -> None:
+                 host_preset: str = HOST_T5) -> None:
     """Setpoint, platform pose and the three IMU streams of one configuration, to a bag."""
     from stewart_emulator.core.series import s_to_stamp_ns
     from stewart_emulator.io.bag import BagWriter
@@ -155,7 +159,7 @@ def imu_measure(t: np.ndarray, hp: np.ndarray, hv: np.ndarray, ha: np.ndarray, p
 
 
 def pipeline_bags(out: Path, model, n_periods: int, seed: int, tag: str,
-                  host_preset: str = "delays") -> dict[str, Path]:
+                  host_preset: str = HOST_T5) -> dict[str, Path]:
     """Record one configuration with the real nodes, once per IMU profile (real time)."""
     from stewart_emulator.core.imu import profile
     from stewart_emulator.core.scenario import Scenario
@@ -200,9 +204,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.periods < 2:
         raise ConfigError("--periods must be at least 2")
+    from stewart_emulator.cli.progress import Progress
+
     out = fresh_path(Path(args.out))
     out.mkdir(parents=True, exist_ok=True)
     cells, results = [], {}
+    prog = Progress("table5", total=len(CONFIGS) * len(TAUS_S))
     for config, fb in CONFIGS:
         for tau in TAUS_S:
             tag = f"{config.replace(' ', '').lower()}_tau{int(round(tau * 1e3))}"
@@ -218,6 +225,8 @@ def run(args: argparse.Namespace) -> int:
                     d = res.fits["delay_given_fb"]
                     cells.append(Cell(device, config, dof, tau, d.tau_s, d.ci95, str(bag)))
                     results[(device, config, dof, tau)] = res
+            prog.step(note=f"{config}, tau {tau * 1e3:g} ms")
+    prog.finish(f"{len(cells)} cells from {len(CONFIGS) * len(TAUS_S)} configurations")
     doc = table_json(cells, args.pipeline)
     print_table(doc)
     write_json(doc, args.json)
@@ -249,14 +258,14 @@ def table_json(cells: list[Cell], pipeline: bool) -> dict:
             "columns": [f"{d}_tau{t}" for d in DOFS_T5 for t in (0, 35)],
             "table": rows, "paper": {dev: {cfg: dict(zip(
                 [f"{d}_tau{t}" for d in DOFS_T5 for t in (0, 35)], v))
-                for cfg, v in cfgs.items()} for dev, cfgs in PAPER.items()}}
+                for cfg, v in PAPER[src].items()} for dev, src in PAPER_ROW.items()}}
 
 
 def print_table(doc: dict) -> None:
     w = sys.stderr
     cols = doc["columns"]
-    print(f"Table 5 (virtual, {doc['source']}): delay (s) with fb held; paper in brackets",
-          file=w)
+    print(f"Table 5 (virtual, {doc['source']}): delay (s) with fb held; the paper's value in "
+          "brackets beside the row it corresponds to", file=w)
     print(f"{'':14}" + "".join(f"{c:>18}" for c in cols), file=w)
     for dev, cfgs in doc["table"].items():
         print(dev, file=w)

@@ -11,8 +11,9 @@ Two stages, both ordinary :class:`~stewart_emulator.core.model.Model` chains:
    included: +9.81 m/s^2 on z at rest) and body angular rate.
 
 Profiles follow the paper: ``mpi_imu`` (ADIS16355-like: negligible latency, noise),
-``srs_imu`` (5 Hz output filter and about 22 ms more latency; its ``raw`` output skips the
-filter), ``ideal``.
+``srs_imu`` (latencies identified from the paper's Table 5: 20 ms, 33 ms on the rates; its
+filtered output adds a 5 Hz Butterworth, its ``raw`` output, which matches Table 5, does not),
+``ideal``.  Host presets: :data:`HOST_PRESETS` (``srs`` is an assumption, labelled as such).
 """
 
 from __future__ import annotations
@@ -44,8 +45,14 @@ class SensorProfile:
     gyro_noise_rad_s: float = 0.0
     has_raw: bool = False
     raw_latency_s: float = 0.0
+    gyro_extra_latency_s: float = 0.0
 
     def model(self, raw: bool = False) -> Model:
+        """The sensor chain on ``[f_x, f_y, f_z, p, q, r]`` (the DOF slots surge..yaw).
+
+        ``gyro_extra_latency_s`` is added to the rate channels (roll, pitch, yaw slots) of both
+        outputs, on top of ``latency_s`` / ``raw_latency_s``.
+        """
         blocks: list[dict] = []
         if self.lowpass_hz is not None and not raw:
             blocks.append({"effect": "lowpass", "fc_hz": self.lowpass_hz,
@@ -53,6 +60,9 @@ class SensorProfile:
         lat = self.raw_latency_s if raw else self.latency_s
         if lat > 0:
             blocks.append({"effect": "delay", "tau_s": lat})
+        if self.gyro_extra_latency_s > 0:
+            blocks.append({"effect": "delay", "tau_s": self.gyro_extra_latency_s,
+                           "dofs": ["roll", "pitch", "yaw"]})
         return Model.from_dict({"name": f"{self.name}{'-raw' if raw else ''}", "blocks": blocks})
 
 
@@ -62,29 +72,54 @@ PROFILES: dict[str, SensorProfile] = {
     # filtering); latency small against the host's.
     "mpi_imu": SensorProfile("mpi_imu", latency_s=0.0, accel_noise_m_s2=0.046,
                              gyro_noise_rad_s=0.0105),
-    # ISIS IMU Rev. C: older MEMS, output filtered at 5 Hz, about 22 ms more latency.
-    "srs_imu": SensorProfile("srs_imu", latency_s=0.022, lowpass_hz=5.0, lowpass_order=2,
+    # ISIS IMU Rev. C: older MEMS.  IDENTIFIED from the paper's Table 5 SRS-IMU rows (16 cells:
+    # SRS, 1, 5, 10 Hz x tau 0, 35 ms x heave, pitch) through the virtual Table 5 (cli/table5.py,
+    # host "srs_delay_only", the same analysis): the SRS IMU reads, beyond the MPI IMU, 19.9 ms
+    # more in heave (accelerometers) and 32.9 ms more in pitch (gyros), weighted least squares
+    # over the cells, residuals within 3 ms except the 1 Hz pitch cells (whose own 95 %
+    # intervals are +-5 ms).  Hence 20 ms on every channel and 13 ms more on the rates.  The
+    # paper's "5 Hz filter" cannot be the path of Table 5: a 5 Hz low-pass alone (first order)
+    # already reads as +25 ms in heave, more than the whole 20 ms; so Table 5 is matched by the
+    # device's raw output (``raw=True``), and the filtered output adds a 5 Hz Butterworth
+    # (the paper's Fig. 6 attenuation) on top (it reads as ~45 ms more).
+    "srs_imu": SensorProfile("srs_imu", latency_s=0.020, lowpass_hz=5.0, lowpass_order=2,
                              accel_noise_m_s2=0.05, gyro_noise_rad_s=0.0175, has_raw=True,
-                             raw_latency_s=0.022),
+                             raw_latency_s=0.020, gyro_extra_latency_s=0.013),
 }
 
-#: Host motion presets.  "srs": the SIMONA Research Simulator as the paper measured it with the
-#: MPI IMU: a slight, lightly damped resonance above the test lines (14 Hz, damping 0.1: +2.5 dB
-#: at 7.1 Hz) and transport delays chosen so that the delay fitted to the whole response is
-#: the paper's 24 ms (translations) and 23 ms (rotations) of Table 5: the mode's own phase lag
-#: adds about 2.7 ms to the 21.5 / 20.5 ms pure delays (test_imu checks the fit).
+#: The SRS host motion: ONE definition, used by the scenarios, the virtual Table 5, the
+#: criterion checks and the docs.
+#:
+#: ``srs_delay_only``: what the paper measured (Table 5, MPI IMU, bare SRS): 24 ms in the
+#: translations, 23 ms in the rotations, nothing else.
+#:
+#: ``srs``: ASSUMED.  The paper reports "a slight resonance of the SRS at higher frequencies"
+#: (Fig. 6) but gives no frequency or damping.  Assumed: a mode at 14 Hz with damping 0.1 above
+#: the test lines (+2.5 dB at 7.1 Hz), and pure delays shortened so that the delay fitted to the
+#: whole response is still the paper's 24 / 23 ms (the mode's own phase lag adds about 2.7 ms to
+#: the 21.5 / 20.5 ms; test_imu checks the fit).
 HOST_PRESETS: dict[str, dict] = {
     "none": {"name": "rigid-host", "blocks": []},
-    "srs": {"name": "srs", "blocks": [
-        {"effect": "delay", "tau_s": 0.0215, "dofs": ["surge", "sway", "heave"]},
-        {"effect": "delay", "tau_s": 0.0205, "dofs": ["roll", "pitch", "yaw"]},
-        {"effect": "resonance", "freq_hz": 14.0, "damping": 0.1},
-    ]},
-    "srs_delay_only": {"name": "srs-delay-only", "blocks": [
-        {"effect": "delay", "tau_s": 0.024, "dofs": ["surge", "sway", "heave"]},
-        {"effect": "delay", "tau_s": 0.023, "dofs": ["roll", "pitch", "yaw"]},
-    ]},
+    "srs": {"name": "srs", "description": "ASSUMED SRS host: 14 Hz mode, damping 0.1 (the "
+            "paper gives no numbers); delays 21.5/20.5 ms so the fitted delay is 24/23 ms",
+            "blocks": [
+                {"effect": "delay", "tau_s": 0.0215, "dofs": ["surge", "sway", "heave"]},
+                {"effect": "delay", "tau_s": 0.0205, "dofs": ["roll", "pitch", "yaw"]},
+                {"effect": "resonance", "freq_hz": 14.0, "damping": 0.1},
+            ]},
+    "srs_delay_only": {"name": "srs-delay-only", "description": "SRS host as measured in the "
+                       "paper's Table 5 (MPI IMU, bare SRS): 24 ms translations, 23 ms "
+                       "rotations", "blocks": [
+                           {"effect": "delay", "tau_s": 0.024,
+                            "dofs": ["surge", "sway", "heave"]},
+                           {"effect": "delay", "tau_s": 0.023,
+                            "dofs": ["roll", "pitch", "yaw"]},
+                       ]},
 }
+
+#: The assumed SRS mode, for texts and checks that need its numbers.
+SRS_MODE_HZ = 14.0
+SRS_MODE_DAMPING = 0.1
 
 
 def host_model(preset_or_dict: str | dict) -> Model:

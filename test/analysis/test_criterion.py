@@ -27,13 +27,16 @@ def test_shipped_file_is_marked_as_an_approximation_with_its_sources():
 
 
 def test_srs_meets_the_criterion_up_to_about_21_rad_s():
-    srs = Model.from_dict({"name": "srs", "blocks": [
-        {"effect": "delay", "tau_s": 0.024},
-        {"effect": "resonance", "freq_hz": 10.0, "damping": 0.3}]})
-    r = _check(srs)
+    """The one SRS host definition (core/imu.py, its mode ASSUMED: 14 Hz, damping 0.1)."""
+    from stewart_emulator.core.imu import host_model
+
+    r = _check(host_model("srs"))
     assert np.all(r.inside[W_RAD_S <= 21.0])
-    assert not np.any(r.inside[W_RAD_S >= 30.0])
-    assert 2 * np.pi * r.max_freq_inside_hz == pytest.approx(21.0)
+    assert not np.any(r.inside[W_RAD_S >= 40.0])
+    # with the assumed 14 Hz mode the reach is 30 rad/s on this grid (the paper: 21 rad/s on
+    # its lines, of which the next above 21 is not given); the approximate polygon is not
+    # re-shaped to that assumption
+    assert 21.0 <= 2 * np.pi * r.max_freq_inside_hz <= 30.0
 
 
 @pytest.mark.parametrize("tau_s", [0.0, 0.024, 0.059])
@@ -60,3 +63,28 @@ def test_polygon_membership_and_bad_files(tmp_path):
     assert not c.approximation and c.regions[0].name == "a"
     with pytest.raises(ConfigError):
         load_criterion(tmp_path / "missing.yaml")
+
+
+def _df_with_interval(gain, phase_deg, gain_ci, phase_ci):
+    from dataclasses import replace
+
+    h = np.array([gain * np.exp(1j * np.radians(phase_deg))])
+    df = describing_function_from_response("heave", np.array([1.0]), h)
+    return replace(df, gain_ci95=np.array([gain_ci], float),
+                   phase_ci95_deg=np.array([phase_ci], float))
+
+
+def test_a_line_counts_inside_only_when_its_interval_is():
+    """A point at 0 dB, -10 deg is in the high-fidelity region; with an interval of -29..+6 dB
+    (the issue's case) it is not, and the result says the point alone was."""
+    crit = load_criterion()
+    tight = crit.check(_df_with_interval(1.0, -10.0, [0.98, 1.02], [-11.0, -9.0]))
+    assert tight.inside[0] and not tight.uncertain[0]
+    wide = crit.check(_df_with_interval(1.0, -10.0, [10 ** (-29 / 20), 10 ** (6 / 20)],
+                                        [-12.0, -8.0]))
+    assert not wide.inside[0] and wide.uncertain[0]
+    assert wide.region_name(0) == "outside"  # -29 dB is below the medium region too
+    doc = wide.to_dict()["lines"][0]
+    assert doc["point_inside"] and not doc["inside"]
+    phase_wide = crit.check(_df_with_interval(1.0, -10.0, [0.98, 1.02], [-60.0, 40.0]))
+    assert not phase_wide.inside[0]

@@ -49,10 +49,25 @@ def test_srs_host_preset_shows_the_papers_delays(dof, expected_ms):
 
 def test_srs_imu_filters_and_delays_its_output_but_not_raw():
     prof = profile("srs_imu")
-    assert prof.model().delay_s()[0] == pytest.approx(0.022)
+    # latencies identified from the paper's Table 5 SRS-IMU rows (test_table5 checks the rows)
+    np.testing.assert_allclose(prof.model().delay_s(), [0.020] * 3 + [0.033] * 3)
+    np.testing.assert_allclose(prof.model(raw=True).delay_s(), [0.020] * 3 + [0.033] * 3)
     h = prof.model().frequency_response([5.0], "heave")[0]
     assert abs(abs(h) - 1 / np.sqrt(2)) < 1e-9  # 5 Hz Butterworth: -3 dB at 5 Hz
     assert abs(prof.model(raw=True).frequency_response([5.0], "heave")[0]) == pytest.approx(1)
+
+
+def test_one_srs_host_definition_labelled_assumed():
+    """The host numbers live in one place; the assumed mode says so."""
+    from stewart_emulator.core.imu import HOST_PRESETS, SRS_MODE_DAMPING, SRS_MODE_HZ
+
+    srs = HOST_PRESETS["srs"]
+    assert "ASSUMED" in srs["description"]
+    res = [b for b in srs["blocks"] if b["effect"] == "resonance"]
+    assert res == [{"effect": "resonance", "freq_hz": SRS_MODE_HZ, "damping": SRS_MODE_DAMPING}]
+    from stewart_emulator.cli import table5
+
+    assert table5.host("delays").describe() == host_model("srs_delay_only").describe()
 
 
 def test_bad_presets_are_clear_errors():
