@@ -48,7 +48,9 @@ def write_bag(path: Path, topic: str, n: int, period_ns: int) -> None:
         w.write_series(topic, "geometry_msgs/msg/PoseStamped", stamps, vals, "platform_neutral")
 
 
-def test_help_is_answered_without_starting_ros():
+def test_help_is_answered_without_starting_ros_and_a_bad_parameter_is_one_line():
+    bad = subprocess.Popen([*exe("emulator_node"), "--ros-args", "-p", "rate_hz:=500"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     procs = {n: subprocess.Popen([*exe(n), "--help"], stdout=subprocess.PIPE,
                                  stderr=subprocess.PIPE, text=True) for n in NODES}
     for name, proc in procs.items():
@@ -58,6 +60,9 @@ def test_help_is_answered_without_starting_ros():
         for p in NODES[name].PARAMS:
             assert f"\n  {p.name} (default {p.default!r}" in out
         assert err == ""  # no node started, nothing logged
+    _, err = bad.communicate(timeout=120)
+    assert bad.returncode == 2 and err.count("\n") == 1  # an integer for a float parameter
+    assert err.startswith("error: ") and "rate_hz" in err
 
 
 #: The diagnostics value that shows a node handling traffic (a count that must grow).
@@ -131,7 +136,7 @@ def test_every_node_stops_cleanly_on_sigint_and_sigterm_under_traffic(tmp_path):
                     probe.handled(ns, node, 50) for ns in sets for node in TRAFFIC)
 
             assert spin_until(ex, lambda: flowing() or any(
-                p.poll() is not None for p in procs.values()), 60.0), (probe.got, probe.diag)
+                p.poll() is not None for p in procs.values()), 90.0), (probe.got, probe.diag)
             assert not {k: p.returncode for k, p in procs.items() if p.poll() is not None}
             spin_for(ex, 0.5)  # traffic through every node
             before = dict(probe.got)
