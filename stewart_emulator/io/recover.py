@@ -36,7 +36,8 @@ class RecoveryReport:
     start_ns, end_ns : first and last log time kept (ns since the epoch).
     chunks_ok : chunks kept whole; ``chunks_partial``: cut chunks whose complete messages were
         salvaged; ``chunks_damaged``: chunks that failed to decompress or their CRC (dropped).
-    lost_s : seconds of recording inside cut or damaged chunks that could not be kept.
+    lost_s : seconds of recording lost: inside damaged chunks, and past the last message kept
+        (to the end ``metadata.yaml`` claims, or the end of a cut chunk).
     lost_messages : messages known to be lost: ``metadata.yaml``'s count minus those kept when
         it holds one, else an estimate from the recorded rate over ``lost_s`` (messages still
         in the recorder's memory at a crash never reached the file and cannot be counted).
@@ -89,11 +90,18 @@ class RecoveryReport:
                  f"into {self.output}"]
         if self.lost_messages or self.chunks_partial or self.chunks_damaged or self.orphaned:
             about = "about " if self.lost_is_estimate else ""
-            lines.append(f"lost {about}{_n(self.lost_messages, 'message')}: "
-                         f"{self.lost_s:.3f} s in {self.chunks_partial} cut and "
-                         f"{_n(self.chunks_damaged, 'damaged chunk')}"
-                         + (f"; {_n(self.orphaned, 'message')} whose channel definition was in "
-                            "a damaged chunk" if self.orphaned else ""))
+            why = []
+            if self.chunks_damaged:
+                why.append(f"{_n(self.chunks_damaged, 'damaged chunk')} skipped")
+            if self.chunks_partial:
+                why.append(f"{_n(self.chunks_partial, 'chunk')} cut by the end of the file "
+                           "(its complete messages kept)")
+            if self.orphaned:
+                why.append(f"{_n(self.orphaned, 'message')} whose channel definition was in "
+                           "a damaged chunk")
+            lines.append(f"lost {about}{_n(self.lost_messages, 'message')} "
+                         f"({self.lost_s:.3f} s of recording)"
+                         + (f": {'; '.join(why)}" if why else ""))
         else:
             lines.append("lost: no complete record of the input")
         if not self.had_footer:
@@ -108,15 +116,20 @@ def _n(count: int, noun: str) -> str:
     return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
-def _metadata_count(src: BagSource) -> int:
-    """The message count ``metadata.yaml`` claims (0 when absent or unreadable)."""
+def _metadata_claim(src: BagSource) -> tuple[int, int]:
+    """The message count and the end (ns) ``metadata.yaml`` claims; ``(0, 0)`` when absent or
+    unreadable (a killed recorder's still says zero)."""
     if not src.has_metadata:
-        return 0
+        return 0, 0
     try:
-        doc = yaml.safe_load((src.path / "metadata.yaml").read_text())
-        return int(doc["rosbag2_bagfile_information"]["message_count"])
+        info = yaml.safe_load((src.path / "metadata.yaml").read_text())[
+            "rosbag2_bagfile_information"]
+        count = int(info["message_count"])
+        end = int(info["starting_time"]["nanoseconds_since_epoch"]) + int(
+            info["duration"]["nanoseconds"])
+        return count, end if count else 0
     except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
-        return 0
+        return 0, 0
 
 
 def _check_paths(src: BagSource, out: Path) -> None:
@@ -225,11 +238,14 @@ def _report(src: BagSource, out: Path, scans: list[Scan], counts: dict, t0: int,
             t1: int) -> RecoveryReport:
     stats = [s.stats for s in scans]
     windows = [w for st in stats for w in st.lost_windows_ns]
-    lost_s = float(sum(stamp_ns_to_s(max(0, b - a)) for a, b in windows))
+    claimed, claimed_end = _metadata_claim(src)
+    # inside the kept span: cut or damaged chunks; past it: up to the claimed or chunk end
+    inner = sum(b - a for a, b in windows if b <= t1)
+    tail = max([claimed_end, *(b for _, b in windows)]) - t1
+    lost_s = float(stamp_ns_to_s(max(0, inner) + max(0, tail)))
     kept = sum(counts.values())
     orphaned = sum(len(m.log_ns) for s in scans for cid, m in s.msgs.items()
                    if cid not in s.channels)
-    claimed = _metadata_count(src)
     if claimed >= kept and claimed > 0:
         lost, estimate = claimed - kept, False
     else:

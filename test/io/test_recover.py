@@ -103,6 +103,7 @@ def test_recover_keeps_every_complete_message_of_a_cut_file(wholes, tmp_path, co
     assert info.complete and {t.name: t.count for t in info.topics} == counts
     assert rep.lost_messages == 2 * N - rep.messages and not rep.lost_is_estimate
     assert rep.end_ns == max(int(stamps[len(got[t]) - 1]) for t in ("/p", "/i"))
+    assert rep.lost_s == pytest.approx((stamps[-1] - rep.end_ns) * 1e-9, abs=1e-9)
 
 
 def test_recover_skips_a_damaged_chunk_and_keeps_the_rest(whole, tmp_path):
