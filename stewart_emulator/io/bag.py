@@ -82,8 +82,6 @@ def qos_yaml(reliable: bool = True, depth: int = 1000) -> str:
     }], sort_keys=False)
 
 
-_qos_yaml = qos_yaml
-
 
 def _qos_list(qos: str | list) -> list:
     """QoS profiles as metadata version 9 stores them: a YAML list, not a string (the MCAP
@@ -353,8 +351,6 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> dict[str,
     return rosbags_reader.read_raw(src, wanted)
 
 
-_read_raw = read_raw
-
 
 def list_topics(path: str | Path) -> dict[str, str]:
     """``{topic: pkg/msg/Type}`` of a bag (any storage; directory or bare file)."""
@@ -474,10 +470,6 @@ def iter_raw(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
     items.sort(key=lambda x: x[0])
     for ln, t, mt, d in items:
         yield t, mt, ln, d
-
-
-def count_by_topic(raws: dict[str, RawTopic]) -> dict[str, int]:
-    return {t: len(r.data) for t, r in raws.items()}
 
 
 __all__ = ["BagWriter", "read_topic", "read_topics", "list_topics", "topic_counts", "iter_raw",
