@@ -21,6 +21,10 @@ from stewart_emulator.ros.executors import ros_context
 from stewart_emulator.ros.imu_node import ImuNode
 from stewart_emulator.ros.recorder_node import RecorderNode
 
+#: What the pipeline records, relative to the nodes' namespace (the nodes' own names)...
+RECORDED = ["stewart/setpoint", "stewart/platform/pose", "stewart/platform/twist",
+            "stewart/platform/accel", "stewart/imu/data", "stewart/imu/raw", "/diagnostics"]
+#: ... and the pipeline's topics as they resolve with no namespace (the interface's names).
 PIPELINE_TOPICS = ["/stewart/setpoint", "/stewart/platform/pose", "/stewart/platform/twist",
                    "/stewart/platform/accel", "/stewart/imu/data"]
 
@@ -39,20 +43,24 @@ def _params(**kw) -> list[Parameter]:
 
 
 def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
-                 discovery_timeout_s: float = 10.0, progress=None) -> RunResult:
+                 discovery_timeout_s: float = 10.0, progress=None,
+                 namespace: str = "") -> RunResult:
     """Run ``sc`` in real time and record it to the bag directory ``bag``.
 
     ``progress`` (optional) is called with the fraction done about once a second.
+    ``namespace`` (e.g. ``/sim2``) puts every node in it, so the topics, and the bag's names,
+    are ``/sim2/stewart/...``; by default they are ``/stewart/...`` (:data:`PIPELINE_TOPICS`).
     """
     bag = Path(bag)
+    ns = {"namespace": namespace} if namespace else {}
     with ros_context(domain_id) as (ctx, ex, add):
-        rec = add(RecorderNode(context=ctx, parameter_overrides=_params(
-            output=str(bag), topics=PIPELINE_TOPICS + ["/stewart/imu/raw", "/diagnostics"])))
-        emu = add(EmulatorNode(context=ctx, model=sc.model,
+        rec = add(RecorderNode(context=ctx, **ns, parameter_overrides=_params(
+            output=str(bag), topics=RECORDED)))
+        emu = add(EmulatorNode(context=ctx, model=sc.model, **ns,
                                parameter_overrides=_params(rate_hz=float(sc.rate_hz))))
-        add(ImuNode(context=ctx, host=sc.host, parameter_overrides=_params(
+        add(ImuNode(context=ctx, host=sc.host, **ns, parameter_overrides=_params(
             profile=sc.imu.name, rate_hz=float(sc.imu_rate_hz), seed=int(sc.imu_seed))))
-        cmd = add(CommandNode(context=ctx, signal=sc.signal, parameter_overrides=_params(
+        cmd = add(CommandNode(context=ctx, signal=sc.signal, **ns, parameter_overrides=_params(
             rate_hz=float(sc.command_rate_hz), start_delay_s=float(sc.lead_s),
             wait_for_subscribers=2)))
         _wait_for_recorder(ex, rec, discovery_timeout_s)
@@ -76,7 +84,8 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
 
 
 def _wait_for_recorder(ex, rec: RecorderNode, timeout_s: float) -> None:
-    need = set(PIPELINE_TOPICS) - {"/stewart/setpoint"}
+    """Spin until the recorder subscribes the platform and IMU topics (resolved names)."""
+    need = {rec.resolve_topic_name(t) for t in RECORDED[1:5]}
     t0 = time.monotonic()
     while not need <= rec.subscribed:
         ex.spin_once(timeout_sec=0.01)

@@ -142,3 +142,26 @@ def test_two_namespaced_pipelines_in_one_graph_do_not_cross(tmp_path):
         assert topics == {f"/{ns}/stewart/setpoint", f"/{ns}/stewart/platform/pose"}
         sp = read_topic(tmp_path / ns, f"/{ns}/stewart/setpoint")
         assert np.abs(sp.column(dof)).max() > 1e-3 and np.abs(sp.column(other)).max() == 0.0
+
+
+def test_in_process_runner_records_its_namespace(tmp_path):
+    """``run_scenario(namespace=...)``: the same pipeline, every topic (and so the bag's
+    names) under the namespace; ``/diagnostics`` stays absolute."""
+    import yaml
+
+    from stewart_emulator.core.scenario import load_scenario
+    from stewart_emulator.resources import config_path
+    from stewart_emulator.ros.runner import run_scenario
+
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump({
+        "name": "tiny", "model": str(config_path("models", "mpi_reduced_fb5.yaml")),
+        "rate_hz": 100, "command_rate_hz": 100, "host": "none",
+        "imu": {"profile": "ideal", "rate_hz": 100, "seed": 1}, "lead_s": 0.2, "tail_s": 0.2,
+        "signals": [{"type": "multisine", "dof": "heave", "period_s": 2.0, "n_periods": 1,
+                     "fade_s": 0.5, "lines": [1, 3]}]}))
+    res = run_scenario(load_scenario(path), tmp_path / "bag", namespace="/run1")
+    topics = set(list_topics(res.bag))
+    assert {"/run1" + t for t in PIPELINE_TOPICS} <= topics
+    assert not {t for t in topics if t.startswith("/stewart")} and "/diagnostics" in topics
+    assert all(res.recorded[f"/run1{t}"] > 50 for t in PIPELINE_TOPICS)
