@@ -88,7 +88,7 @@ class Backlash(Block):
 
     @classmethod
     def diagnosis_starts(cls, ctx):
-        return {"width": tuple(ctx.amplitude * np.geomspace(0.01, 1.0, 9))}
+        return {"width": tuple(ctx.amplitude * np.geomspace(0.01, 1.0, 25))}
 
     def evidence(self, ctx):
         return (f"amplitude-dependent gain loss and lag with flat-topped odd harmonics: play "

@@ -95,7 +95,7 @@ class Hysteresis(Block):
 
     @classmethod
     def diagnosis_starts(cls, ctx):
-        return {"width": tuple(ctx.amplitude * np.geomspace(0.01, 1.0, 9))}
+        return {"width": tuple(ctx.amplitude * np.geomspace(0.01, 1.0, 25))}
 
     def evidence(self, ctx):
         return (f"a lag that shrinks with amplitude and slightly raised gain: hysteresis loop "

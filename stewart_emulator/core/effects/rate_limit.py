@@ -72,7 +72,7 @@ class RateLimit(Block):
 
     @classmethod
     def diagnosis_starts(cls, ctx):
-        return {"max_rate": tuple(ctx.peak_speed * np.geomspace(0.05, 0.95, 9))}
+        return {"max_rate": tuple(ctx.peak_speed * np.geomspace(0.05, 0.95, 25))}
 
     def evidence(self, ctx):
         return (f"gain drops at the fast lines and odd harmonics appear: output rate "
