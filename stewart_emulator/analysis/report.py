@@ -61,6 +61,11 @@ class AnalysisResult:
     title: str = ""
     meta: dict = field(default_factory=dict)
 
+    @property
+    def delay_fit(self):
+        """The delay fit: fb held (``delay_given_fb``) or fb fitted (``delay_fitted_fb``)."""
+        return delay_fit_of(self.fits)
+
     def to_json(self) -> dict:
         """The ``analyse --json`` document (INTERFACE.md), plus criterion and metadata."""
         d = describing_function_to_json(self.df)
@@ -95,17 +100,23 @@ def run_analysis(inp: tuple[np.ndarray, np.ndarray], out: tuple[np.ndarray, np.n
                  ) -> AnalysisResult:
     """Describing function, the two standard fits, criterion check and overlays.
 
-    ``fb_hz`` is held in the delay fit; without it fb comes from ``model``'s
-    ``platform_filter`` in ``dof`` (a pure delay when it has none), else it is fitted.
+    ``fb_hz`` is held in the delay fit (key ``delay_given_fb``); without it fb comes from
+    ``model``'s ``platform_filter`` in ``dof`` (a pure delay when it has none); with neither, fb
+    is fitted beside the delay and the fit is keyed ``delay_fitted_fb`` (never
+    ``delay_given_fb``, which promises a known fb).  :attr:`AnalysisResult.delay_fit` is
+    whichever of the two is present.
     ``model`` (a :class:`~stewart_emulator.core.model.Model`) is also drawn as an overlay.
     Extra keyword arguments go to :func:`estimate_describing_function`.
     """
     df = estimate_describing_function(inp, out, dof, input_domain, output_domain, **df_kwargs)
     fb = fb_hz if fb_hz is not None else _model_fb(model, dof)
-    fits = {"delay_given_fb": fit_delay_given_fb(df, fb) if fb is not None
-            else fit_fb_and_delay(df), "first_order_delay": fit_first_order_delay(df)}
+    if fb is not None:
+        fits = {"delay_given_fb": fit_delay_given_fb(df, fb)}
+    else:
+        fits = {"delay_fitted_fb": fit_fb_and_delay(df)}
+    fits["first_order_delay"] = fit_first_order_delay(df)
     fdense = dense_freq(df.freq_hz)
-    d = fits["delay_given_fb"]
+    d = delay_fit_of(fits)
     overlays = [Overlay(f"fb {d.fb_hz:.3g} Hz, τ {1e3 * d.tau_s:.1f} ms", fdense,
                         d.response(fdense)),
                 Overlay(f"1st order t_b {1e3 * fits['first_order_delay'].t_b_s:.1f} ms, "
@@ -118,6 +129,18 @@ def run_analysis(inp: tuple[np.ndarray, np.ndarray], out: tuple[np.ndarray, np.n
     y = (np.asarray(out[0], float), np.asarray(out[1], float))
     return AnalysisResult(df, fits, crit, tuple(overlays), y,
                           title or f"{dof}: describing function", dict(meta or {}))
+
+
+DELAY_FIT_KEYS = ("delay_given_fb", "delay_fitted_fb")
+
+
+def delay_fit_of(fits: dict):
+    """The delay fit of a ``fits`` mapping: fb held (``delay_given_fb``) or fitted
+    (``delay_fitted_fb``); None when neither is there.  Works on fit objects and JSON dicts."""
+    for k in DELAY_FIT_KEYS:
+        if k in fits:
+            return fits[k]
+    return None
 
 
 def _model_fb(model, dof: str) -> float | None:
@@ -207,12 +230,24 @@ def plot_nichols(results: Sequence[CriterionResult], ax=None, title: str = "",
     for k, r in enumerate(results):
         lab = labels[k] if labels else r.dof
         ax.plot(r.phase_deg, r.gain_db, "o-", color=f"C{k}", ms=4, lw=1, label=lab)
+        if r.phase_box_deg is not None and r.gain_box_db is not None:
+            xerr = np.abs(np.stack([r.phase_deg - r.phase_box_deg[:, 0],
+                                    r.phase_box_deg[:, 1] - r.phase_deg]))
+            g_lo = np.maximum(r.gain_box_db[:, 0], r.gain_db - 60.0)  # a 0 lower bound: -60 dB
+            yerr = np.abs(np.stack([r.gain_db - g_lo, r.gain_box_db[:, 1] - r.gain_db]))
+            ax.errorbar(r.phase_deg, r.gain_db, xerr=xerr, yerr=yerr, fmt="none",
+                        ecolor=f"C{k}", elinewidth=0.8, capsize=2, alpha=0.8)
+            unc = r.uncertain
+            if np.any(unc):
+                ax.plot(r.phase_deg[unc], r.gain_db[unc], "o", mfc="none", mec="k", ms=8,
+                        label=f"{lab}: point inside, interval not (counted outside)")
         for f, x, y in zip(r.freq_hz, r.phase_deg, r.gain_db):
             ax.annotate(f"{2 * np.pi * f:.3g}", (x, y), fontsize=6, xytext=(3, 3),
                         textcoords="offset points", color=f"C{k}")
     note = " (approximate boundaries)" if crit.approximation else ""
     ax.set_title((title + "\n" if title else "") + f"Nichols plot, {crit.name}{note}; "
-                 "labels: ω (rad/s)", fontsize=9)
+                 "labels: ω (rad/s); bars: 95 % intervals (a line counts inside only with its "
+                 "whole interval)", fontsize=8)
     ax.set_xlabel("phase (deg)")
     ax.set_ylabel("gain (dB)")
     ax.grid(True, alpha=0.3)
@@ -247,7 +282,7 @@ def plot_time(res: AnalysisResult, fig=None, n_periods: int = 2):
         ax.plot(t[m] - t0, y[m] - np.mean(y[m]), ".", ms=1.5, color="0.3",
                 label="measured output")
     ax.plot(tt - t0, reconstruct(df, tt, u_out), color="C0", lw=1, label="input (lines)")
-    fit = res.fits.get("delay_given_fb")
+    fit = delay_fit_of(res.fits)
     if fit is not None:
         ax.plot(tt - t0, reconstruct(df, tt, u_out * fit.response(df.freq_hz)), color="C1",
                 lw=1, label=f"fit fb {fit.fb_hz:.3g} Hz, τ {1e3 * fit.tau_s:.1f} ms")

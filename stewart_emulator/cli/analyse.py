@@ -120,9 +120,12 @@ def print_summary(doc: dict) -> None:
         print(f"{ln['freq_hz']:8.3f} {ln['gain']:8.4f} [{g[0]:7.4f}, {g[1]:7.4f}] "
               f"{ln['phase_deg']:8.2f} [{p[0]:7.2f}, {p[1]:7.2f}] {ln['coherence']:6.3f}",
               file=w)
-    d = doc["fits"]["delay_given_fb"]
+    from stewart_emulator.analysis.report import delay_fit_of
+
+    d = delay_fit_of(doc["fits"])
     f = doc["fits"]["first_order_delay"]
-    print(f"delay with fb {d['fb_hz']:.3g} Hz: tau {1e3 * d['tau_s']:.1f} ms "
+    how = "held" if "delay_given_fb" in doc["fits"] else "fitted"
+    print(f"delay with fb {d['fb_hz']:.3g} Hz ({how}): tau {1e3 * d['tau_s']:.1f} ms "
           f"[{1e3 * d['ci95'][0]:.1f}, {1e3 * d['ci95'][1]:.1f}]", file=w)
     print(f"first order + delay: t_b {1e3 * f['t_b_s']:.2f} ms, tau {1e3 * f['tau_s']:.1f} ms",
           file=w)

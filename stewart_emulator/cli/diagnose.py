@@ -48,9 +48,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _report(meas, model, d, out_dir) -> None:
     from stewart_emulator.analysis.compare import compare
-    from stewart_emulator.analysis.compare_report import write_compare_report
+    from stewart_emulator.analysis.compare_report import write_diagnosis_report
 
     models = [("before", model)] + ([("after", d.applied_model())] if d.verdict else [])
     res = compare(meas, models)
-    notes = [d.summary().replace("\n", " | ")]
-    print(f"report {write_compare_report(res, out_dir, notes)}", file=sys.stderr)
+    print(f"report {write_diagnosis_report(res, d, out_dir)}", file=sys.stderr)

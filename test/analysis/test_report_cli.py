@@ -102,3 +102,76 @@ def test_nichols_and_bode_of_several_results(pitch_run):
     assert len(ax.get_legend().get_texts()) >= 4
     fig = plot_bode([a, a], labels=["a", "b"])
     assert len(fig.axes) == 2
+
+
+# --- issue 13: labels, intervals and the diagnosis report ------------------------------------
+
+
+def test_analyse_without_fb_labels_the_fit_as_fitted(pitch_run):
+    """With neither --fb-hz nor a model, fb is fitted: the key says so (delay_fitted_fb), and
+    the contract key delay_given_fb, which promises a known fb, is absent."""
+    r = pitch_run
+    res = run_analysis((r.t_s, r.u[:, 4]), (r.t_s, r.acc[:, 4]), "pitch", "position",
+                       "acceleration")
+    doc = res.to_json()
+    assert "delay_given_fb" not in doc["fits"] and "delay_fitted_fb" in doc["fits"]
+    assert doc["fits"]["delay_fitted_fb"]["fb_hz"] == pytest.approx(5.0, rel=0.05)
+    assert res.delay_fit is res.fits["delay_fitted_fb"]
+    held = run_analysis((r.t_s, r.u[:, 4]), (r.t_s, r.acc[:, 4]), "pitch", "position",
+                        "acceleration", fb_hz=5.0)
+    assert set(held.to_json()["fits"]) == {"delay_given_fb", "first_order_delay"}
+
+
+def test_nichols_draws_the_intervals(pitch_run):
+    from matplotlib.collections import LineCollection
+
+    r = pitch_run
+    res = run_analysis((r.t_s, r.u[:, 4]), (r.t_s, r.acc[:, 4]), "pitch", "position",
+                       "acceleration", fb_hz=5.0, criterion=load_criterion())
+    ax = res.plot_nichols().axes[0]
+    bars = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(bars) >= 2  # phase and gain bars
+    n_segments = sum(len(c.get_segments()) for c in bars)
+    assert n_segments >= 2 * res.df.freq_hz.size
+    assert res.criterion.phase_box_deg.shape == (res.df.freq_hz.size, 2)
+
+
+@pytest.fixture(scope="module")
+def diagnosis_case(tmp_path_factory):
+    from stewart_emulator.analysis.cases import main as cases_main
+
+    d = tmp_path_factory.mktemp("case")
+    assert cases_main(["--seed", "1005", "--kind", "resonance", "--write", str(d)]) == 0
+    return d
+
+
+def test_diagnosis_report_is_a_diagnosis_in_paragraphs_with_a_legend(diagnosis_case, tmp_path):
+    d = diagnosis_case
+    rep = tmp_path / "rep"
+    assert main(["diagnose", str(d / "bag"), "--model", str(d / "baseline.yaml"),
+                 "--report", str(rep)]) == 0
+    page = (rep / "index.html").read_text()
+    assert "<h1>diagnosis " in page and "<h1>compare" not in page
+    assert " | " not in page  # the text is in paragraphs, not joined into one line
+    assert page.count("<p class='note'>") >= 3
+    assert "Verdict: add resonance" in page
+    assert "*: significant" in page  # the marks' legend
+    assert (rep / "residuals.png").stat().st_size > 10_000
+
+
+def test_outside_markers_are_exactly_the_band_drawn(diagnosis_case):
+    """The figure's bottom row draws |ratio - 1| / band; it exceeds 1 exactly for the lines
+    compare flags as outside (one definition, compare._line_residuals)."""
+    from stewart_emulator.analysis.compare import compare
+    from stewart_emulator.analysis.compare_report import band_distance, plot_residuals
+    from stewart_emulator.cli.compare import load_measurement
+
+    d = diagnosis_case
+    meas = load_measurement([str(d / "bag")], None, None, None)
+    res = compare(meas, [("baseline", Model.load(d / "baseline.yaml"))])
+    lines = res.models[0].lines
+    assert any(ln.outside for ln in lines)
+    for ln in lines:
+        assert (band_distance(ln) > 1.0) == ln.outside
+    fig = plot_residuals(res)
+    assert len(fig.axes) == 3
