@@ -1,6 +1,6 @@
-# analyser_node: every parameter at its default; `analyser_node --help` describes them.
-#   analyser_node --ros-args --params-file config/params/analyser_node.yaml [-p NAME:=VALUE ...]
-# ros2 run / launch: share/stewart_emulator/config/params/analyser_node.yaml.  '/**' matches
+# analyser_node: every parameter at its default; `analyser_node --help` says what
+# each means.  Use: analyser_node --ros-args --params-file FILE [-p NAME:=VALUE ...]
+# Installed as share/stewart_emulator/config/params/analyser_node.yaml.  '/**' matches
 # the node under any name and namespace.
 /**:
   ros__parameters: {input_topic: stewart/setpoint, output_topic: stewart/imu/data, output_type: imu,

@@ -1,6 +1,6 @@
-# command_node: every parameter at its default; `command_node --help` describes them.
-#   command_node --ros-args --params-file config/params/command_node.yaml [-p NAME:=VALUE ...]
-# ros2 run / launch: share/stewart_emulator/config/params/command_node.yaml.  '/**' matches
+# command_node: every parameter at its default; `command_node --help` says what
+# each means.  Use: command_node --ros-args --params-file FILE [-p NAME:=VALUE ...]
+# Installed as share/stewart_emulator/config/params/command_node.yaml.  '/**' matches
 # the node under any name and namespace.
 /**:
   ros__parameters: {signal: '{type: multisine, dof: heave}', scenario: '', rate_hz: 500.0, start_delay_s: 1.0,

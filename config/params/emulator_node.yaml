@@ -1,6 +1,6 @@
-# emulator_node: every parameter at its default; `emulator_node --help` describes them.
-#   emulator_node --ros-args --params-file config/params/emulator_node.yaml [-p NAME:=VALUE ...]
-# ros2 run / launch: share/stewart_emulator/config/params/emulator_node.yaml.  '/**' matches
+# emulator_node: every parameter at its default; `emulator_node --help` says what
+# each means.  Use: emulator_node --ros-args --params-file FILE [-p NAME:=VALUE ...]
+# Installed as share/stewart_emulator/config/params/emulator_node.yaml.  '/**' matches
 # the node under any name and namespace.
 /**:
   ros__parameters:

@@ -1,6 +1,6 @@
-# player_node: every parameter at its default (set 'bag'); `player_node --help` describes them.
-#   player_node --ros-args --params-file config/params/player_node.yaml [-p NAME:=VALUE ...]
-# ros2 run / launch: share/stewart_emulator/config/params/player_node.yaml.  '/**' matches
+# player_node: every parameter at its default (but set 'bag'); `player_node --help` says what
+# each means.  Use: player_node --ros-args --params-file FILE [-p NAME:=VALUE ...]
+# Installed as share/stewart_emulator/config/params/player_node.yaml.  '/**' matches
 # the node under any name and namespace.
 /**:
   ros__parameters:

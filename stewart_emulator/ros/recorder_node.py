@@ -5,8 +5,10 @@ taken from the graph as publishers appear; relative names resolve in the node's 
 the defaults are ``/stewart/...`` with no namespace and ``/NS/stewart/...`` under
 ``-r __ns:=/NS``; the bag stores the resolved names), ``all`` (also record every other topic
 that appears).  Messages are stored as received (serialised, log time = receive time), through
-raw subscriptions: nothing is deserialised.  The bag is flushed every 0.5 s, so after a
-SIGKILL everything up to about the last second is readable.
+raw subscriptions: nothing is deserialised.  ``flush_interval_s`` (default 0.05 s) bounds how
+long a message waits in memory before its chunk is on disk, so after a SIGKILL everything up
+to about that long before the kill is readable; ``compression`` is the MCAP chunk
+compression (``zstd``, ``lz4`` or ``none``).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from stewart_emulator.errors import ConfigError
-from stewart_emulator.io.bag import BagWriter
+from stewart_emulator.io.bag import CHUNK_COMPRESSIONS, DEFAULT_FLUSH_INTERVAL_S, BagWriter
 from stewart_emulator.ros.node_base import (
     DIAGNOSTICS_TOPIC, Diagnostics, Param, declare_all, run_node)
 
@@ -29,6 +31,10 @@ PARAMS = (
     Param("topics", DEFAULT_TOPICS, "topics to record (relative: in the node's namespace)",
           read_only=True),
     Param("all", False, "record every topic that appears", read_only=True),
+    Param("flush_interval_s", DEFAULT_FLUSH_INTERVAL_S, "longest wait of a message in memory "
+          "before its chunk is written (s): what a SIGKILL may lose", read_only=True,
+          lo=0.001, hi=60.0),
+    Param("compression", "zstd", "MCAP chunk compression: zstd, lz4 or none", read_only=True),
 )
 RECORD_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST)
@@ -55,7 +61,11 @@ class RecorderNode(Node):
         self.wanted = [self.resolve_topic_name(t) for t in v["topics"]]
         if not out:
             raise ConfigError("recorder_node needs an 'output' bag directory")
-        self.writer = BagWriter(out)
+        if v["compression"] not in CHUNK_COMPRESSIONS:
+            raise ConfigError(f"compression must be one of {', '.join(CHUNK_COMPRESSIONS)}, "
+                              f"got {v['compression']!r}")
+        self.writer = BagWriter(out, flush_interval_s=v["flush_interval_s"],
+                                compression=v["compression"])
         self.output = out
         self.received: dict[str, int] = {}
         self._subs = {}
@@ -64,8 +74,10 @@ class RecorderNode(Node):
         self._timer = self.create_timer(0.2, self._discover)
         self._diag = Diagnostics(self, lambda: {f"recorded {k}": v
                                                 for k, v in self.received.items()})
-        self.get_logger().info(f"recording to {out}: {', '.join(self.wanted)}"
-                               + (" and every other topic" if self.record_all else ""))
+        self.get_logger().info(
+            f"recording to {out} ({v['compression']}, flushed within "
+            f"{v['flush_interval_s']:g} s): {', '.join(self.wanted)}"
+            + (" and every other topic" if self.record_all else ""))
 
     def summary(self) -> str:
         """What the node did (for the log line at stop)."""

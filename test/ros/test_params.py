@@ -31,7 +31,8 @@ CHANGED = {
     "imu_node": {"profile": "ideal", "host": "none", "rate_hz": 200.0, "seed": 7},
     "analyser_node": {"dof": "pitch", "window_periods": 2, "output_type": "pose",
                       "output_topic": "stewart/platform/pose", "fb_hz": 5.0},
-    "recorder_node": {"topics": ["stewart/setpoint", "/other"], "all": True},
+    "recorder_node": {"topics": ["stewart/setpoint", "/other"], "all": True,
+                      "compression": "lz4", "flush_interval_s": 0.5},
     "player_node": {"rate": 2.0, "loop": True, "topics": ["/stewart/setpoint"]},
 }
 
