@@ -180,8 +180,8 @@ def run_node(factory: Callable[[], Node], args: Iterable[str] | None = None) -> 
         module = sys.modules.get(getattr(factory, "__module__", ""), None)
         print(usage(name, getattr(module, "__doc__", None), getattr(factory, "PARAMS", ())))
         return 0
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = _StopOnSignal()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = executor = None
     reason = "shutdown"
     try:
