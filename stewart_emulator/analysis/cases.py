@@ -281,7 +281,7 @@ def expected_label(case: Case) -> str:
 def diagnose_case(case: Case, via_bag_dir: Path | None = None, pipeline: bool = False):
     """Measure (through a real bag when ``via_bag_dir`` is given, made by the real pipeline
     when ``pipeline``) and diagnose a case."""
-    from stewart_emulator.analysis.compare import make_run, measure
+    from stewart_emulator.analysis.measurement import make_run, measure
     from stewart_emulator.analysis.diagnose import diagnose
 
     if via_bag_dir is not None:

@@ -8,7 +8,10 @@ Keys (each beside its baseline, measured in the same run; best of ``repeats``):
 * ``diagnose_df_only_s``: the baseline, the same bag read plus the describing function of the
   driven DOF alone (:func:`estimate_describing_function`); ``diagnose_over_df`` their ratio;
 * ``diagnose_candidates``: candidates fitted; ``diagnose_linear_case_s``: the same recording
-  with a hidden resonance (no distortion: the nonlinear candidates are not offered).
+  with a hidden resonance (no distortion: the nonlinear candidates are not offered);
+* ``diagnose_pair_case_s``: a hidden resonance *and* an extra delay, so that the best single
+  effect leaves the data unexplained and the pairs are fitted jointly
+  (``diagnose_pair_ok``: the verdict and its ``next`` are those two).
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ def _write_bag(path: Path, truth: Model, seed: int = 0) -> None:
 
 
 def _diagnose(bag: Path, model: Model):
-    from stewart_emulator.analysis.compare import make_run, measure
+    from stewart_emulator.analysis.measurement import make_run, measure
     from stewart_emulator.analysis.diagnose import diagnose
     from stewart_emulator.io.bag import read_topic
 
@@ -52,7 +55,7 @@ def _diagnose(bag: Path, model: Model):
 
 
 def _df_only(bag: Path) -> None:
-    from stewart_emulator.analysis.compare import LINE_SPAN_DB
+    from stewart_emulator.analysis.measurement import LINE_SPAN_DB
     from stewart_emulator.analysis.describing import (Excitation, dof_signal,
                                                       estimate_describing_function,
                                                       find_excitation)
@@ -92,13 +95,20 @@ def run(quick: bool = False) -> dict[str, float]:
             {"effect": "backlash", "width": 0.001, "dofs": ["heave"]})))
         _write_bag(lin, base.with_block(block_from_dict(
             {"effect": "resonance", "freq_hz": 5.7, "damping": 0.25, "dofs": ["heave"]})))
+        pair = Path(tmp) / "pair"
+        _write_bag(pair, Model.reduced(5.0, 0.047).with_block(block_from_dict(
+            {"effect": "resonance", "freq_hz": 5.7, "damping": 0.25, "dofs": ["heave"]})))
         t_diag, d = _best(lambda: _diagnose(nl, base), repeats)
         t_df, _ = _best(lambda: _df_only(nl), repeats)
         t_lin, _ = _best(lambda: _diagnose(lin, base), repeats)
+        t_pair, dp = _best(lambda: _diagnose(pair, base), repeats)
+        named = {dp.verdict.candidate.effect if dp.verdict else None,
+                 dp.next.candidate.effect if dp.next else None}
     return {"diagnose_s": t_diag, "diagnose_df_only_s": t_df,
             "diagnose_over_df": t_diag / max(t_df, 1e-12),
             "diagnose_candidates": float(len(d.candidates)),
-            "diagnose_linear_case_s": t_lin,
+            "diagnose_linear_case_s": t_lin, "diagnose_pair_case_s": t_pair,
+            "diagnose_pair_ok": float(named == {"delay", "resonance"}),
             "diagnose_verdict_ok": float(d.verdict is not None
                                          and d.verdict.candidate.effect == "backlash"),
             "diagnose_samples": float(60 * RATE_HZ), "diagnose_dofs": float(len(DOFS))}

@@ -35,6 +35,10 @@ def add_measurement_options(p: argparse.ArgumentParser, many_bags: bool = False)
                    "recorded, else /stewart/platform/pose")
     p.add_argument("--period-s", type=float, default=None, help="test-signal period (default: "
                    "found from the input spectrum)")
+    p.add_argument("--sensor-model", choices=("average", "instant"), default="average",
+                   help="how a rate or acceleration output reads the motion: the mean over its "
+                   "sample interval centred on the stamp (an integrating digital IMU; default) "
+                   "or the value at the stamp")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON ('-': stdout)")
     p.add_argument("--report", metavar="DIR", help="write an HTML report with plots to DIR")
 
@@ -45,11 +49,11 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="a model YAML (repeat to compare several)")
 
 
-def load_measurement(bags, input_topic, output_topic, dof, period_s=None):
+def load_measurement(bags, input_topic, output_topic, dof, period_s=None, sensor="average"):
     """Read the bags and reduce them to a :class:`~stewart_emulator.analysis.compare.
     Measurement`; raises BagFormatError / AnalysisError / ConfigError on bad input."""
-    from stewart_emulator.analysis.compare import make_run, measure
     from stewart_emulator.analysis.describing import most_excited_dof
+    from stewart_emulator.analysis.measurement import make_run, measure
     from stewart_emulator.errors import ConfigError
     from stewart_emulator.io.bag import read_topic
 
@@ -66,7 +70,7 @@ def load_measurement(bags, input_topic, output_topic, dof, period_s=None):
             dof = driven
         dof = dof or driven
         runs.append(make_run(sp, out, dof, label=Path(bag).name or f"run{i}",
-                             period_s=period_s))
+                             period_s=period_s, sensor=sensor))
     return measure(runs, dof)
 
 
@@ -93,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
 
     models = [(Path(p).stem, Model.load(p)) for p in args.model]
     meas = load_measurement([args.bag], args.input_topic, args.output_topic, args.dof,
-                            args.period_s)
+                            args.period_s, args.sensor_model)
     res = compare(meas, models)
     for m in res.models:
         print(f"{res.dof}: {m.model:24s} error {m.error:.4f}  reduced chi2 "

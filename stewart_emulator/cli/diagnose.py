@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
 
     model = Model.load(args.model)
     meas = load_measurement(args.bag, args.input_topic, args.output_topic, args.dof,
-                            args.period_s)
+                            args.period_s, args.sensor_model)
     d = diagnose(meas, model)
     print(d.summary(), file=sys.stderr)
     write_json(d.to_json(), args.json)

@@ -10,7 +10,8 @@ import pytest
 
 from stewart_emulator.analysis import diagnose as D
 from stewart_emulator.analysis.cases import make_case, measure_case, write_case_bag
-from stewart_emulator.analysis.compare import compare, make_run, measure
+from stewart_emulator.analysis.compare import compare
+from stewart_emulator.analysis.measurement import make_run, measure
 from stewart_emulator.cli.main import main
 from stewart_emulator.core.model import Model
 

@@ -9,7 +9,7 @@ import pytest
 
 from stewart_emulator.analysis.cases import (BLIND_CASES, INPUT_TOPIC, OUTPUT_TOPICS,
                                              expected_label, make_case, write_case_bag)
-from stewart_emulator.analysis.compare import make_run, measure
+from stewart_emulator.analysis.measurement import make_run, measure
 from stewart_emulator.analysis.diagnose import diagnose
 from stewart_emulator.io.bag import read_topic
 
