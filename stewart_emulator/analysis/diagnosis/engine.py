@@ -312,8 +312,11 @@ def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
         for c in seconds_pool:
             if _same_target(c, f.candidate):
                 continue
+            # The first alone is a compromise between the two effects, so the second need
+            # not be significant on top of it: a statistical improvement is enough to be
+            # tried jointly, where the pair is judged.
             s = fit_candidate(sub, c, sub_chi2, f.error)
-            if s is not None and s.significant:
+            if s is not None and s.p_value < P_SIGNIFICANT and s.plausible:
                 seconds.append(s)
         seconds.sort(key=lambda s: s.bic)
         for s in seconds[:PAIR_SECONDS]:
@@ -327,9 +330,25 @@ def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
             ok = (f_test(f.chi2, pc.chi2, k2, n, pc.n_params) < P_SIGNIFICANT
                   and pc.significant)
             pairs.append(dataclasses.replace(pc, significant=ok))
+    pairs = _unique_pairs(pairs)
     alike = ties(pairs, n)
     return alike + sorted((p for p in pairs if p.significant and p not in alike),
                           key=lambda p: p.bic)
+
+
+def _member_key(c: Candidate) -> tuple:
+    return (c.action, c.effect, getattr(c, "index", None),
+            tuple(sorted(getattr(c, "fixed", {}).items())), getattr(c, "at", None))
+
+
+def _unique_pairs(pairs: list[CandidateFit]) -> list[CandidateFit]:
+    """One fit per pair of effects, whichever member was tried first (the better fit)."""
+    best: dict = {}
+    for p in pairs:
+        key = frozenset((_member_key(p.candidate.first), _member_key(p.candidate.second)))
+        if key not in best or p.chi2 < best[key].chi2:
+            best[key] = p
+    return list(best.values())
 
 
 def _split_pair(problem: Problem, pf: CandidateFit) -> tuple[CandidateFit, CandidateFit]:
