@@ -10,7 +10,6 @@ import argparse
 import importlib
 import importlib.util
 import platform
-import sys
 import time
 
 from stewart_emulator.cli.paths import write_json
@@ -30,17 +29,21 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from stewart_emulator.cli.progress import Progress
+
     areas = args.only or DEFAULT_AREAS
     figures: dict[str, float] = {}
+    prog = Progress("bench", total=len(areas))
     for area in areas:
         mod = f"stewart_emulator.bench.{area}"
         if importlib.util.find_spec(mod) is None:
             raise ConfigError(f"benchmark area {area!r} is not in this build")
         t0 = time.monotonic()
-        print(f"bench {area} ...", file=sys.stderr, flush=True)
+        prog.message(f"bench {area} ...")
         res = importlib.import_module(mod).run(args.quick)
         figures.update({k: float(v) for k, v in res.items()})
-        print(f"bench {area}: {time.monotonic() - t0:.1f} s", file=sys.stderr)
+        prog.step(note=f"{area} in {time.monotonic() - t0:.1f} s")
+    prog.finish(f"{len(areas)} area(s)")
     figures["cpu_count"] = float(__import__("os").cpu_count() or 0)
     doc = {"machine": platform.platform(), "python": platform.python_version(),
            "quick": bool(args.quick), "figures": figures, **figures}

@@ -169,3 +169,26 @@ def test_fit_helper_recovers_a_known_first_order_delay():
     fit = fit_first_order_delay(f, 1.002 * np.exp(-0.035 * s) / (0.0056 * s + 1))
     assert np.isclose(fit.t_b_s, 0.0056, rtol=1e-4) and np.isclose(fit.tau_s, 0.035, atol=1e-6)
     assert np.isclose(fit.gain, 1.002, rtol=1e-6)
+
+
+def test_actuator_mass_adds_m_a_over_kd_to_the_heave_time_constant():
+    """Numeric against analytic: an axial moving mass m_a per leg adds m_a J^T J to the mass
+    matrix, so the first-order time constant t_b ~ M / (Kd sum n_z^2) grows by m_a / Kd in
+    heave (the leg directions cancel); zero mass is the paper's model, unchanged."""
+    from stewart_emulator.core.full_model_fit import FIT_FREQ_HZ, fit_first_order_delay
+    from stewart_emulator.core.model import Model
+
+    def t_b(m_act):
+        m = Model.from_dict({"name": "x", "blocks": [
+            {"effect": "full_dynamics", "actuator_mass_kg": m_act}]})
+        h = m.frequency_response(FIT_FREQ_HZ, "heave")
+        return fit_first_order_delay(FIT_FREQ_HZ, h, free_gain=True).t_b_s
+
+    base = Model.from_dict({"name": "p", "blocks": [{"effect": "full_dynamics"}]})
+    zero = Model.from_dict({"name": "z", "blocks": [
+        {"effect": "full_dynamics", "actuator_mass_kg": 0.0}]})
+    np.testing.assert_array_equal(base.frequency_response(FIT_FREQ_HZ, "roll"),
+                                  zero.frequency_response(FIT_FREQ_HZ, "roll"))
+    kd = 7 * base.blocks[0].kc
+    gain = t_b(10.0) - t_b(0.0)
+    assert gain == pytest.approx(10.0 / kd, rel=0.1)

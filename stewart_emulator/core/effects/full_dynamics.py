@@ -95,8 +95,12 @@ class ClosedLoopPlatform:
     (6, m, absolute) and the leg velocity reference (6, m/s).
     """
 
-    def __init__(self, params: PlatformParams) -> None:
+    def __init__(self, params: PlatformParams, actuator_mass_kg: float = 0.0) -> None:
         self.params = params
+        #: Axial moving mass per actuator (kg; rod, nut and the motor rotor's reflected
+        #: inertia), not in the paper's model (Section III.C).  Adds ``m_a J^T J`` to the mass
+        #: matrix; the actuators' own Coriolis terms are neglected.  0: the paper's model.
+        self.m_act = float(actuator_mass_kg)
         self.kin = Kinematics(params.geometry, params.limits)
         self.body = RigidBody(params.inertial)
         self.cabin_skew = skew(self.kin.cabin)
@@ -134,7 +138,12 @@ class ClosedLoopPlatform:
         g_body = (-self.g * t[2]).tolist()
         rot = jr.T @ f - _cross(w, (body.i_ugp @ z[9:12]).tolist()) + \
             (res * self.m) * _cross(self.r, g_body)
-        y = body.m_body_inv @ np.concatenate([t.T @ lin, rot])
+        vec = np.concatenate([t.T @ lin, rot])
+        if self.m_act > 0.0:
+            jb = np.concatenate([n @ t, jr], axis=1)  # leg rates per body-frame velocity
+            y = np.linalg.solve(body.m_body + self.m_act * (jb.T @ jb), vec)
+        else:
+            y = body.m_body_inv @ vec
         eta_dot = _euler_rate_matrix(z[3], z[4]) @ z[9:12]
         return np.concatenate([z[6:9], eta_dot, t @ y[:3], y[3:]])
 
@@ -207,9 +216,9 @@ def _numeric_jacobian(fun, x0: np.ndarray, step: float) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def linearise(params: PlatformParams) -> Linearisation:
+def linearise(params: PlatformParams, actuator_mass_kg: float = 0.0) -> Linearisation:
     """Linearisation of :class:`ClosedLoopPlatform` about neutral (cached per parameters)."""
-    plant = ClosedLoopPlatform(params)
+    plant = ClosedLoopPlatform(params, actuator_mass_kg)
     z_eq, ref_eq = equilibrium(plant, np.zeros(6))
     zero = np.zeros(6)
     a = _numeric_jacobian(lambda z: plant.rhs(z, ref_eq, zero), z_eq, 1e-6)
@@ -235,9 +244,10 @@ class Discretisation:
 
 
 @lru_cache(maxsize=64)
-def discretise(params: PlatformParams, h_s: float) -> Discretisation:
+def discretise(params: PlatformParams, h_s: float, actuator_mass_kg: float = 0.0
+               ) -> Discretisation:
     """Exact first-order-hold discretisation of the linearisation over ``h_s`` (cached)."""
-    lin = linearise(params)
+    lin = linearise(params, actuator_mass_kg)
     n, m = lin.a.shape[0], lin.b.shape[1]
     big = np.zeros((2 * n + m + m, 2 * n + m + m))
     big[:n, :n] = lin.a
@@ -305,11 +315,11 @@ class FullDynamicsState(BlockState):
     """
 
     def __init__(self, block: "FullDynamics", dt_s: float, pos0: np.ndarray) -> None:
-        params = block.platform_params()
-        self.plant = ClosedLoopPlatform(params)
-        self.lin = linearise(params)
+        params, m_act = block.platform_params(), float(block.actuator_mass_kg)
+        self.plant = ClosedLoopPlatform(params, m_act)
+        self.lin = linearise(params, m_act)
         self.n_sub = max(1, math.ceil(dt_s / block.max_substep_s - 1e-9))
-        self.disc = discretise(params, dt_s / self.n_sub)
+        self.disc = discretise(params, dt_s / self.n_sub, m_act)
         self.dt_s = dt_s
         self.z, ref0 = equilibrium(self.plant, np.asarray(pos0, dtype=float))
         self.limiter = LegLimiter(self.plant, dt_s, ref0)
@@ -394,6 +404,9 @@ class FullDynamics(Block):
         "max_leg_vel_m_s": _spec("m/s", 0.0, 100.0, "actuator velocity limit"),
         "max_leg_acc_m_s2": _spec("m/s^2", 0.0, 1000.0, "actuator acceleration limit"),
         "max_substep_s": _spec("s", 0.0, 0.01, "largest internal integration step"),
+        "actuator_mass_kg": ParamSpec("kg", lo=0.0, hi=1000.0, guess=0.0,
+                                      doc="axial moving mass per actuator (not in the paper's "
+                                      "model; 0 = the paper's model)"),
     }
     DEFAULTS = {
         "kc": _D.control.kc_n_m, "ks": _D.control.ks, "mass_kg": _D.inertial.mass_kg,
@@ -403,6 +416,7 @@ class FullDynamics(Block):
         "neutral_height_m": _D.geometry.neutral_height_m, "stroke_m": _D.limits.stroke_m,
         "max_leg_vel_m_s": _D.limits.max_leg_vel_m_s,
         "max_leg_acc_m_s2": _D.limits.max_leg_acc_m_s2, "max_substep_s": 0.001,
+        "actuator_mass_kg": 0.0,
     }
 
     def _validate(self) -> None:
@@ -429,7 +443,8 @@ class FullDynamics(Block):
             raise ConfigError("full_dynamics is coupled: frequency_response needs a dof")
         f = np.asarray(freq_hz, dtype=float)
         j = dof_index(dof)
-        h = [small_signal_matrix(self.platform_params(), float(fi))[j, j] for fi in f.ravel()]
+        p, m_act = self.platform_params(), float(self.actuator_mass_kg)
+        h = [small_signal_matrix(p, float(fi), m_act)[j, j] for fi in f.ravel()]
         return np.array(h, dtype=complex).reshape(f.shape)
 
     def new_state(self, dt_s, pos0):
@@ -439,9 +454,10 @@ class FullDynamics(Block):
 
 
 @lru_cache(maxsize=4096)
-def small_signal_matrix(params: PlatformParams, freq_hz: float) -> np.ndarray:
+def small_signal_matrix(params: PlatformParams, freq_hz: float,
+                        actuator_mass_kg: float = 0.0) -> np.ndarray:
     """Commanded-to-actual pose response matrix (6, 6) about neutral at ``freq_hz`` (cached)."""
-    lin = linearise(params)
+    lin = linearise(params, actuator_mass_kg)
     s = 2j * np.pi * freq_hz
     inp = (lin.b[:, :6] + s * lin.b[:, 6:]) @ lin.jc0
     x = np.linalg.solve(s * np.eye(12) - lin.a, inp)
