@@ -35,9 +35,10 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import stats
 
 from stewart_emulator.analysis.types import DescribingFunction
+from stewart_emulator.core import lsq
 from stewart_emulator.errors import AnalysisError
 
 #: Relative standard error below which no line is trusted (noise-free simulations).
@@ -193,29 +194,22 @@ def fit_model_params(
     lo, hi = (np.full(k, -np.inf), np.full(k, np.inf)) if bounds is None else (
         np.asarray(bounds[0], float), np.asarray(bounds[1], float))
     residual = _residual_fn(df, model_fn, use, phase_only)
-    best = None
-    for s in starts:
-        r = optimize.least_squares(residual, np.clip(s, lo, hi), bounds=(lo, hi),
-                                   x_scale="jac", method="trf")
-        if best is None or r.cost < best.cost:
-            best = r
-    return _param_fit(df, model_fn, best, names, use, n_res, confidence)
+    best = lsq.fit(residual, starts, lo, hi, x_scale="jac")
+    if best is None:
+        raise AnalysisError("no start point of the fit could be evaluated")
+    return _param_fit(df, model_fn, best, names, use, confidence)
 
 
-def _param_fit(df, model_fn, r, names, use, n_res, confidence) -> ParamFit:
-    k = len(names)
-    dof = max(n_res - k, 1)
-    chi2_red = 2.0 * float(r.cost) / dof
-    jtj = r.jac.T @ r.jac
-    cov = np.linalg.pinv(jtj) * max(1.0, chi2_red)
-    q = float(stats.t.ppf(0.5 + confidence / 2, dof))
-    half = q * np.sqrt(np.maximum(np.diag(cov), 0.0))
-    hm = np.asarray(model_fn(df.freq_hz[use], *r.x), dtype=complex)
+def _param_fit(df, model_fn, r: lsq.LsqResult, names, use, confidence) -> ParamFit:
+    dof, chi2_red, cov = r.dof, r.reduced_chi2, r.covariance()
+    half = r.half_widths(confidence, student=True)
+    x = r.z
+    hm = np.asarray(model_fn(df.freq_hz[use], *x), dtype=complex)
     with np.errstate(divide="ignore", invalid="ignore"):
         lr = np.log(df.response[use] / hm)
     lr = np.where(np.isfinite(lr), lr, 0.0)
     return ParamFit(
-        names=names, values=r.x.copy(), ci95=np.stack([r.x - half, r.x + half], axis=1),
+        names=names, values=x.copy(), ci95=np.stack([x - half, x + half], axis=1),
         cov=cov, chi2_red=chi2_red, dof=dof,
         rms_gain_db=float(np.sqrt(np.mean((20 / math.log(10) * lr.real) ** 2))),
         rms_phase_deg=float(np.sqrt(np.mean(np.degrees(lr.imag) ** 2))),

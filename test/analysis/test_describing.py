@@ -216,7 +216,9 @@ def test_recording_like_the_pipeline():
     for dof, j in (("heave", 2), ("pitch", 4)):
         exc = find_excitation(t, u[:, j])
         assert exc.period_s == pytest.approx(10.0, rel=1e-7)
-        np.testing.assert_array_equal(exc.harmonic, [1, 5, 7, 13, 17, 23, 29, 37, 47, 59, 71])
+        ms = default_multisine(dof)
+        np.testing.assert_array_equal(
+            exc.harmonic, np.round(np.asarray(ms.freq_hz) * ms.period_s).astype(int))
         assert exc.n_periods == 2
     keep = ~((t - t[0] > 40.0) & (t - t[0] < 41.0))  # a 1 s stall inside the pitch test
     with pytest.raises(AnalysisError):
