@@ -11,7 +11,6 @@ draws.
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -114,10 +113,15 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
     from matplotlib import pyplot as plt
 
-    for name, title, sig in figure_signals(args.sweep_s):
+    from stewart_emulator.cli.progress import Progress
+
+    runs = figure_signals(args.sweep_s)
+    prog = Progress("figures", total=len(runs))
+    for name, title, sig in runs:
         fig = motion_response(model, name, title, sig, args.rate).plot()
         path = out / f"{name}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
-        print(f"wrote {path}", file=sys.stderr)
+        prog.step(note=f"wrote {path}")
+    prog.finish(f"{len(runs)} figures in {out}")
     return 0
