@@ -88,7 +88,7 @@ def test_sensor_taken_out_and_never_compensated(srs_recording):
     assert "lowpass" not in effects and effects.count("notch") == 2
     doc = res.to_json()
     assert doc["sensor"] == {"name": "srs_imu", "model": PROFILES["srs_imu"].model().to_dict(),
-                             "taken_out": ["lowpass(fc_hz=5, order=2)", "delay(tau_s=0.022)"],
+                             "taken_out": [repr(b) for b in PROFILES["srs_imu"].model().blocks],
                              "compensated": False}
     # Named wrongly, the sensor's filter shows up as a heavily damped term that is not
     # inverted, and its latency as host delay that exhausts the budget.
@@ -202,29 +202,28 @@ def _swap_run(ramp_s: float) -> tuple[np.ndarray, Emulator]:
     return np.array(rows), emu
 
 
-def _steps(a: np.ndarray) -> list[tuple[float, float]]:
-    """Largest per-tick change of heave position, velocity, acceleration: around the swap
-    (3.9-5 s) and over the 2 s before it."""
-    swap = ((a[:, 0] > 3.9) & (a[:, 0] < 5.0))[1:]
-    calm = ((a[:, 0] > 2.0) & (a[:, 0] < 3.9))[1:]
+def _jumps(a: np.ndarray) -> list[float]:
+    """Largest per-tick change of heave position, velocity and acceleration around the swap
+    (3.9-5 s) over the median change of the 20 ticks about it: a jump is a one-tick outlier
+    (large ratio); a smooth transient, however strong, keeps the ratio near 1."""
+    sel = np.where((a[:, 0] > 3.9) & (a[:, 0] < 5.0))[0]
     out = []
     for c in (3, 9, 15):
         d = np.abs(np.diff(a[:, c]))
-        out.append((float(d[swap].max()), float(d[calm].max())))
+        out.append(max(d[k] / max(np.median(d[k - 10:k + 11]), 1e-12) for k in sel))
     return out
 
 
 def test_live_model_change_has_no_jump():
-    """The core Emulator takes the compensated model mid-run: the cross-fade keeps position,
-    velocity and acceleration continuous.  (The delay slew, 0.5 s/s, kinks the input time and
-    so raises the jerk: acceleration steps up to 4x the motion's own.)  Without the cross-fade
-    the same swap makes the acceleration jump."""
+    """The core Emulator takes the compensated model mid-run (a notch added, the heave delay
+    35 -> 2 ms): the cross-fade keeps position, velocity and acceleration continuous.  (The
+    delay change itself moves the platform: it catches up 33 ms of motion, smoothly.)
+    Without the cross-fade the same swap makes the velocity and acceleration jump."""
     a, emu = _swap_run(0.5)
-    (p, p0), (v, v0), (acc, acc0) = _steps(a)
-    assert p < 1.5 * p0 and v < 1.5 * v0 and acc < 4.0 * acc0, _steps(a)
+    assert max(_jumps(a)) < 3.0, _jumps(a)
     assert emu.stats.model_errors == 0
     a, _ = _swap_run(0.0)
-    assert _steps(a)[2][0] > 20 * acc0
+    assert _jumps(a)[2] > 5.0, _jumps(a)
 
 
 def test_live_node_takes_the_compensated_model(tmp_path):

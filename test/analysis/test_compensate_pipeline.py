@@ -32,10 +32,13 @@ TARGET = Model.reduced(5.0, 0.035, "mpi-reduced")
 SCENARIO = {
     "name": "compensate-acceptance",
     "model": TARGET.to_dict(),
-    "rate_hz": 500, "command_rate_hz": 500,
+    # 100 Hz (Nyquist 7x the top line; the emulator is exact at any rate) needs a fifth of
+    # the CPU of the 500 Hz default: the shared 2-core VM starves a real-time run when the
+    # other engineers' jobs run.
+    "rate_hz": 100, "command_rate_hz": 100,
     "host": [{"effect": "delay", "tau_s": 0.022},
              {"effect": "resonance", "freq_hz": 12.0, "damping": 0.2}],
-    "imu": {"profile": "ideal", "rate_hz": 500, "seed": 1},
+    "imu": {"profile": "ideal", "rate_hz": 100, "seed": 1},
     "signals": [{"type": "multisine", "dof": d, "period_s": 10.0, "n_periods": 3,
                  "fade_s": 1.0} for d in ("heave", "pitch")],
     "gap_s": 1.0, "lead_s": 1.0, "tail_s": 0.5,
@@ -43,31 +46,47 @@ SCENARIO = {
 GAIN_TOL_DB = {"heave": 0.5, "pitch": 1.0}
 
 
-#: A run whose recorded streams stop for longer than this (s) was stalled by the machine
-#: (seconds-long freezes of the whole process under CPU contention were seen on the shared
-#: 2-core VM); such a run is no measurement of the compensation and is repeated once.
-MAX_GAP_S = 0.3
+#: A run whose recorded streams stop for longer than this (s), or miss more than
+#: MAX_LOST of their messages, was starved by the machine (at a load of 5-20 on the shared
+#: 2-core VM the executor falls seconds behind and the 1000-deep queues overflow); such a run
+#: is no measurement of the compensation and is repeated (twice at most).
+MAX_GAP_S = 0.1
+MAX_LOST = 0.01
+RATE_HZ = 100.0
 
 
 def _series(bag):
     return (read_topic(bag, "/stewart/setpoint"), read_topic(bag, "/stewart/imu/data"))
 
 
-def _largest_gap_s(bag) -> float:
+def _starved(bag, signal_s: float) -> str:
+    """Why the run is no measurement ('' when it is one): gaps, lost messages, or a setpoint
+    stream shorter than the signal (the run ends on the wall clock)."""
     import numpy as np
 
-    return max(float(np.max(np.diff(read_topic(bag, t).t_s))) for t in (
-        "/stewart/setpoint", "/stewart/platform/pose", "/stewart/imu/data"))
+    t = read_topic(bag, "/stewart/setpoint").t_s
+    if t[-1] - t[0] < signal_s - 0.05:
+        return f"the setpoints cover {t[-1] - t[0]:.2f} s of the {signal_s:.2f} s signal"
+    for topic in ("/stewart/setpoint", "/stewart/platform/pose", "/stewart/imu/data"):
+        t = read_topic(bag, topic).t_s
+        gap = float(np.max(np.diff(t)))
+        lost = 1.0 - t.size / ((t[-1] - t[0]) * RATE_HZ + 1.0)
+        if gap > MAX_GAP_S or lost > MAX_LOST:
+            return f"{topic}: {100 * lost:.1f} % of the messages lost, gap {gap:.2f} s"
+    return ""
 
 
 def _run(scenario, out, model=None):
-    """The pipeline, repeated once when the process was frozen during the run."""
-    bag = run_pipeline(str(scenario), out, model_path=model)
-    if _largest_gap_s(bag) > MAX_GAP_S:
+    """The pipeline, repeated when the machine starved it."""
+    from stewart_emulator.core.scenario import load_scenario
+
+    signal_s = load_scenario(scenario).signal.duration_s
+    for _ in range(3):
         bag = run_pipeline(str(scenario), out, model_path=model)
-    gap = _largest_gap_s(bag)
-    assert gap <= MAX_GAP_S, f"the pipeline stalled for {gap:.2f} s twice (CPU contention)"
-    return bag
+        why = _starved(bag, signal_s)
+        if not why:
+            return bag
+    pytest.fail(f"the pipeline was starved three times (CPU contention): {why}")
 
 
 def test_compensated_host_moves_like_eq9(tmp_path):

@@ -82,12 +82,35 @@ def test_bad_parameters():
         block_from_dict(dict(SPEC, freq_hz=-1.0))
 
 
-def test_diagnosis_does_not_offer_it():
-    """A compensator is not a physical effect: the diagnosis's linear library skips it."""
-    from stewart_emulator.analysis.diagnose import linear_factory
+def test_not_a_physical_effect_for_the_diagnosis():
+    """A compensator is not a physical effect: the diagnosis's linear library adds blocks
+    that have ``state_space`` (diagnose.linear_factory); the notch's class has none."""
+    from stewart_emulator.core.blocks import LinearBlock
 
-    class _P:
-        dof = "heave"
-        model = Model.reduced(5.0, 0.035)
+    cls = EFFECTS["notch"]
+    assert cls.linear and not hasattr(cls, "state_space") and not issubclass(cls, LinearBlock)
+    assert hasattr(block_from_dict(SPEC).section, "state_space")
 
-    assert "notch" not in {getattr(c, "effect", None) for c in linear_factory(_P())}
+
+@pytest.mark.parametrize("h", [0.0025, 0.002])
+def test_acceleration_agrees_with_position_at_emulator_steps(h):
+    """At the emulator's substeps the acceleration output (what an IMU's specific force sees)
+    and the position output (the pose) agree with the analytic response to 0.5 %: the
+    notch's fast poles would amplify a first-order hold's state error to 1.3 %."""
+    model = Model.from_dict({"name": "m", "blocks": [
+        {"effect": "platform_filter", "fb_hz": 5.0}, dict(SPEC, pole_freq_hz=17.0)]})
+    for f in (0.5, 3.0, 7.1):
+        w = 2 * np.pi * f
+        st = ModelStepper(model, h)
+        n = int(round(round(12 * f) / f / h))
+        t = np.arange(1, n + 1) * h
+        u = np.zeros((n, 6))
+        v = np.zeros((n, 6))
+        u[:, 2], v[:, 2] = 0.01 * np.sin(w * t), 0.01 * w * np.cos(w * t)
+        out = [st.step(u[i], v[i], np.zeros(6)) for i in range(n)]
+        sel = t > t[-1] / 2
+        e = np.exp(-1j * w * t[sel]) / np.mean(u[sel, 2] * np.exp(-1j * w * t[sel]))
+        want = model.frequency_response(np.array([f]), "heave")[0]
+        for k, scale in ((0, 1.0), (2, -w * w)):
+            got = np.mean(np.array([o[k][2] for o in out])[sel] * e) / scale
+            assert abs(got / want - 1) < 5e-3, (f, k, got / want)

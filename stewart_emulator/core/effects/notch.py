@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from stewart_emulator.core.blocks import Block, LinearBlock, ParamSpec
+from scipy import linalg
+
+from stewart_emulator.core.blocks import Block, BlockState, LinearBlock, ParamSpec
 
 _PARAMS = {
     "freq_hz": ParamSpec("Hz", lo=0.0, lo_open=True, hi=1000.0, log=True, guess=12.0,
@@ -101,7 +103,85 @@ class Notch(Block):
                 - 2 * self.damping / (2 * np.pi * self.freq_hz))
 
     def new_state(self, dt_s, pos0):
-        return self.section.new_state(dt_s, pos0)
+        return NotchState(self.section, dt_s, np.asarray(pos0, dtype=float))
 
     def simulate(self, dt_s, pos, vel, acc):
-        return self.section.simulate(dt_s, pos, vel, acc)
+        """Batch: the real-time step (cubic-Hermite input) over the samples, so that offline
+        simulations and the emulator agree."""
+        st = self.new_state(dt_s, pos[0])
+        out = [np.empty_like(pos, dtype=float) for _ in range(3)]
+        for i in range(pos.shape[0]):
+            out[0][i], out[1][i], out[2][i] = st.step(pos[i], vel[i], acc[i])
+        return out[0], out[1], out[2]
+
+
+def hermite_matrices(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of ``x' = A x + B u`` for an input that is the cubic Hermite
+    interpolant of its values and rates at the ends of the step.
+
+    Returns ``(Phi, G)`` with ``x(dt) = Phi x0 + G @ [u0, v0, 2 c2, 6 c3]`` where
+    ``u(t) = u0 + v0 t + c2 t^2 + c3 t^3`` (see :class:`NotchState`).
+    """
+    n = a.shape[0]
+    m = np.zeros((n + 4, n + 4))
+    m[:n, :n] = a
+    m[:n, n] = b
+    for i in range(3):  # the input as a chain of integrators: w_i' = w_{i+1}
+        m[n + i, n + i + 1] = 1.0
+    e = linalg.expm(m * dt_s)
+    return e[:n, :n], e[:n, n:]
+
+
+class NotchState(BlockState):
+    """State of a :class:`Notch`, stepped with a cubic-Hermite input (values and rates at both
+    ends of the step).
+
+    The state is ``[z, z']`` of :class:`NotchSection`; a new state starts at its first input
+    in steady motion (``z = u - lag v``, ``z' = v``), so a notch added at run time does not
+    kick.  A first-order hold would leave the state an ``O(h^2)`` error that the fast poles amplify
+    in the acceleration output (1.3 % at h = 2.5 ms for poles at 17 Hz: the pose and the
+    acceleration the IMU sees would disagree); with the rates the error is ``O(h^4)``.
+    """
+
+    def __init__(self, section: "NotchSection", dt_s: float, pos0: np.ndarray) -> None:
+        a, b, c, d = section.state_space()
+        wp = 2 * np.pi * section.pole_freq_hz
+        self._ramp_lag_s = 2 * section.pole_damping / wp  # the pole pair's lag on a ramp
+        self._fresh = True
+        self.phi, self.g = hermite_matrices(a, b, dt_s)
+        self.h = dt_s
+        self.rows = np.stack([c, c @ a, c @ a @ a])
+        self.r_u = np.array([d, float(c @ b), float(c @ a @ b)])[:, None]
+        self.d, self.cb = d, float(c @ b)
+        k = pos0.shape[0]
+        self.u = np.asarray(pos0, dtype=float).copy()
+        self.v = np.zeros(k)
+        self.x = np.outer(section.steady_state(), self.u)
+
+    def step(self, pos, vel, acc):
+        if self._fresh:  # start in steady motion with the first input (no kick)
+            self._fresh = False
+            self.x = np.stack([pos - self._ramp_lag_s * vel, np.array(vel, dtype=float)])
+            self.u, self.v = np.array(pos, dtype=float), np.array(vel, dtype=float)
+            return self._outputs(pos, vel, acc)
+        h, u0, v0 = self.h, self.u, self.v
+        c2 = (3.0 * (pos - u0) / h - 2.0 * v0 - vel) / h
+        c3 = (2.0 * (u0 - pos) / h + v0 + vel) / (h * h)
+        w = np.stack([u0, v0, 2.0 * c2, 6.0 * c3])
+        self.x = self.phi @ self.x + self.g @ w
+        self.u, self.v = np.array(pos, dtype=float), np.array(vel, dtype=float)
+        return self._outputs(pos, vel, acc)
+
+    def _outputs(self, pos, vel, acc):
+        out = self.rows @ self.x + self.r_u * pos
+        out[1] += self.d * vel
+        out[2] += self.cb * vel + self.d * acc
+        return out[0], out[1], out[2]
+
+    def output(self):
+        return self.rows[0] @ self.x + self.d * self.u
+
+    def adopt(self, other: BlockState) -> None:
+        if isinstance(other, NotchState) and other.x.shape == self.x.shape:
+            self.x, self.u, self.v = other.x.copy(), other.u.copy(), other.v.copy()
+            self._fresh = other._fresh
