@@ -268,7 +268,10 @@ def print_table(doc: dict) -> None:
           "brackets beside the row it corresponds to", file=w)
     print(f"{'':14}" + "".join(f"{c:>18}" for c in cols), file=w)
     for dev, cfgs in doc["table"].items():
-        print(dev, file=w)
+        src = PAPER_ROW.get(dev)
+        print(dev + (f" (paper: {src} rows)" if src and src != dev else
+                     "" if src else " (no paper row: the paper's SRS-IMU values match the raw "
+                     "output)"), file=w)
         for cfg, vals in cfgs.items():
             paper = doc["paper"].get(dev, {}).get(cfg, {})
             cells = "".join(
