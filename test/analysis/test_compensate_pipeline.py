@@ -117,7 +117,7 @@ def test_compensated_host_moves_like_eq9(tmp_path):
         assert 0.055 < before.delay.tau_s < 0.066, before.delay
         assert abs(after.delay.tau_s - 0.035) <= 0.002, after.delay
         lines = [x for x in after.lines if x.freq_hz <= 7.1 + 1e-9]
-        assert len(lines) >= 10
+        assert len(lines) >= 8 and lines[-1].freq_hz > 7.0  # at 100 Hz: 8 lines, 0.1-7.1 Hz
         assert all(abs(x.gain_db) <= GAIN_TOL_DB[d] for x in lines), after.to_json()
         assert before.max_gain_error_db(7.1) > 2.0
         assert after.error * 5 <= before.error, (before.error, after.error)
