@@ -203,9 +203,12 @@ class AnalyserNode(Node):
         d = {"updates": self.updates, "input_samples": len(self._in.t),
              "output_samples": len(self._out.t), "last_error": self.last_error}
         if self.last_doc:
-            fit = self.last_doc["fits"]["delay_given_fb"]
-            d.update(dof=self.last_doc["dof"], periods=self.last_doc["n_periods"],
-                     tau_ms=round(1e3 * fit["tau_s"], 2), fb_hz=fit["fb_hz"])
+            from stewart_emulator.analysis.report import delay_fit_of
+
+            fit = delay_fit_of(self.last_doc["fits"]) or {}
+            d.update(dof=self.last_doc["dof"], periods=self.last_doc["n_periods"])
+            if "tau_s" in fit:
+                d.update(tau_ms=round(1e3 * fit["tau_s"], 2), fb_hz=fit.get("fb_hz"))
         return d
 
     def close(self) -> None:

@@ -51,6 +51,11 @@ def test_live_describing_function_and_report(tmp_path):
         assert doc["dof"] == "heave" and doc["n_periods"] >= 2
         assert abs(doc["fits"]["delay_given_fb"]["tau_s"] - 0.059) < 0.002
         assert doc["window"]["t1_s"] > doc["window"]["t0_s"]
+        assert node._status()["tau_ms"] == pytest.approx(59.0, abs=2.0)
+        # without a known fb (the node's default) the fit is stored as delay_fitted_fb
+        fit = node.last_doc["fits"].pop("delay_given_fb")
+        node.last_doc["fits"]["delay_fitted_fb"] = fit
+        assert node._status()["tau_ms"] == pytest.approx(59.0, abs=2.0)
         node.close()
     assert (tmp_path / "rep" / "index.html").is_file()
     final = json.loads((tmp_path / "rep" / "analysis.json").read_text())
