@@ -27,6 +27,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker as mticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from stewart_emulator.analysis.compare import CompareResult, ModelComparison  # noqa: E402
@@ -86,6 +87,9 @@ def _residual_column(ax_g, ax_p, ax_d, m: ModelComparison) -> None:
     ax_d.grid(True, which="both", alpha=0.3)
     ax_g.set_title(f"{m.model}: error {m.error:.4f}, {int(out.sum())} outside")
     ax_d.set_xlabel("frequency (Hz)")
+    for ax in (ax_g, ax_p, ax_d):  # decade labels only: minor ones overlap on a short span
+        ax.xaxis.set_major_formatter(mticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(mticker.NullFormatter())
 
 
 def plot_time_residuals(res: CompareResult, fig=None, span_s: float | None = None):

@@ -51,5 +51,8 @@ def _report(meas, model, d, out_dir) -> None:
     from stewart_emulator.analysis.compare_report import write_diagnosis_report
 
     models = [("before", model)] + ([("after", d.applied_model())] if d.verdict else [])
+    if d.next is not None:  # two effects found together: the pair too
+        both = d.next.candidate.apply(d.applied_model(), d.next.params, d.dof)
+        models.append(("after both", both))
     res = compare(meas, models)
     print(f"report {write_diagnosis_report(res, d, out_dir)}", file=sys.stderr)
