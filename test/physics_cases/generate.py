@@ -120,9 +120,10 @@ def model_doc(name, fb, delays, extra=()):
 
 
 def make_case(out, seed, kind=None, dof=None, imu_hz=None, setpoint_hz=None, n_periods=None,
-              period=None, noise_scale=None, hidden=None):
+              period=None, noise_scale=None, hidden=None, noise_seed=None):
     """Draw and write one case into directory ``out``; returns its truth dict.  Any argument
-    given overrides the draw (``hidden``: the hidden list, nonlinear ones fully sized)."""
+    given overrides the draw (``hidden``: the hidden list, nonlinear ones fully sized;
+    ``noise_seed``: another realisation of the IMU noise, everything else unchanged)."""
     rng = np.random.default_rng(seed)
     kind = kind or str(rng.choice(KINDS))
     dof = dof or str(rng.choice(sim.DOFS))
@@ -156,7 +157,8 @@ def make_case(out, seed, kind=None, dof=None, imu_hz=None, setpoint_hz=None, n_p
                 h["width"] = float(f"{rng.uniform(0.02, 0.15) * ppk:.4g}")
 
     chain = true_base + hid
-    rec = sim.simulate(ms, dof, chain, imu_hz, setpoint_hz, noise_acc, noise_gyro, rng)
+    noise_rng = rng if noise_seed is None else np.random.default_rng([int(seed), int(noise_seed)])
+    rec = sim.simulate(ms, dof, chain, imu_hz, setpoint_hz, noise_acc, noise_gyro, noise_rng)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sim.write_bag(rec, out / "bag")

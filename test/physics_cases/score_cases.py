@@ -94,11 +94,25 @@ def run(cli, args, log, timeout=240):
         return None
 
 
+#: extra arguments for every diagnose / compare (investigation only: the judge passes none)
+EXTRA: list = []
+#: pass the truth's period with --period-s (investigation only: the judge does not)
+PERIOD_FROM_TRUTH = False
+
+
+def _extra(truth):
+    x = list(EXTRA)
+    if PERIOD_FROM_TRUTH and 'multisine' in truth:
+        x += ['--period-s', str(truth['multisine']['period_s'])]
+    return x
+
+
 def diagnose(cli, cases, res, case, model, tag, truth):
     out = res / f'{case}.{tag}'
     rc = run(cli, ['diagnose', str(cases / case / 'bag'), '--model', str(model), '--dof', truth['dof'],
                    '--input-topic', '/stewart/setpoint', '--output-topic', '/stewart/imu/data',
-                   '--json', f'{out}.json', '--write-model', f'{out}.yaml'], res / f'{case}.{tag}.log')
+                   '--json', f'{out}.json', '--write-model', f'{out}.yaml'] + _extra(truth),
+             res / f'{case}.{tag}.log')
     try:
         return json.loads(Path(f'{out}.json').read_text()) if rc is not None else None
     except Exception:  # noqa: BLE001
@@ -147,7 +161,8 @@ def accept_case(cli, cases, res, case):
     out = res / f'{case}.truth.json'
     rc = run(cli, ['compare', str(cases / case / 'bag'), '--model', str(cases / case / 'true_model.yaml'),
                    '--dof', truth['dof'], '--input-topic', '/stewart/setpoint',
-                   '--output-topic', '/stewart/imu/data', '--json', str(out)], res / f'{case}.truth.log')
+                   '--output-topic', '/stewart/imu/data', '--json', str(out)] + _extra(truth),
+             res / f'{case}.truth.log')
     try:
         m = json.loads(out.read_text())['models'][0]
     except Exception:  # noqa: BLE001
@@ -240,7 +255,13 @@ def main(argv=None):
     ap.add_argument('--out', help='write the Markdown report here (also printed)')
     ap.add_argument('--no-accept', action='store_true', help='skip the truth-acceptance compare')
     ap.add_argument('--no-diagnose', action='store_true', help='only the truth acceptance')
+    ap.add_argument('--period-from-truth', action='store_true',
+                    help='pass --period-s from truth.json (investigation; the judge does not)')
+    ap.add_argument('--extra', default='', help='extra CLI arguments for diagnose and compare')
     a = ap.parse_args(argv)
+    global PERIOD_FROM_TRUTH
+    PERIOD_FROM_TRUTH = a.period_from_truth
+    EXTRA[:] = shlex.split(a.extra)
     cli = shlex.split(a.cli)
     cases, res = Path(a.cases), Path(a.res)
     res.mkdir(parents=True, exist_ok=True)
