@@ -753,7 +753,8 @@ def compensate(setpoint: TimeSeries, pose: TimeSeries, imu: TimeSeries, target: 
 def _predict(setpoint, imu, dof, host: HostFit, comp: Compensation, target: Model,
              sensor: Model, period_s) -> DofResult:
     cabin = cabin_df(setpoint, imu, dof, sensor, period_s)
-    keep = np.array([np.min(np.abs(cabin.freq_hz - fk)) < 1e-6 for fk in host.freq_hz])
+    # The same lines, each found from its own stream's period (k / T differs in the 6th digit)
+    keep = np.array([np.min(np.abs(cabin.freq_hz - fk)) < 1e-3 * fk for fk in host.freq_hz])
     if not np.any(keep):
         raise CompensationError(f"{dof}: the setpoint and the pose share no excited line")
     f = host.freq_hz[keep]

@@ -106,6 +106,7 @@ def test_compensated_host_moves_like_eq9(tmp_path):
         assert lo - 0.003 < 0.022 < hi + 0.003, (d, r["host"])
         assert abs(r["host"]["modes"][0]["freq_hz"] - 12.0) < 1.5, (d, r["host"])
         assert r["error_vs_target"]["ratio"] > 5, (d, r["error_vs_target"])
+        assert len(r["lines_vs_target"]) == r["host"]["n_lines"] >= 8  # periods per stream
     bag2 = _run(sc, tmp_path / "after", str(emu))
     sensor = PROFILES["ideal"].model()
     for d in ("heave", "pitch"):
