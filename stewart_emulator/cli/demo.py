@@ -26,7 +26,7 @@ import sys
 from pathlib import Path
 
 from stewart_emulator.cli.paths import fresh_path
-from stewart_emulator.cli.run import run_pipeline
+from stewart_emulator.cli.run import run_pipeline_result, starved
 from stewart_emulator.resources import config_path
 
 COMMAND = "demo"
@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         bag = Path(args.bag)
     else:
         print("== run: the default scenario on real rclpy nodes (about 95 s)", file=sys.stderr)
-        bag = run_pipeline(None, out, args.domain_id)
+        bag = _clean_run(out, args.domain_id)
     failures = 0
     for dof in ("heave", "pitch"):
         failures += _step(f"analyse {dof}", [
@@ -120,8 +120,23 @@ def _close_loop(out: Path, bag: Path, target_path: str, args: argparse.Namespace
         print(f"\n== run again on the same host with the compensated model\n   "
               f"stewart-emulator run --model {comp} --out {out / 'compensated'}",
               file=sys.stderr)
-        bag2 = run_pipeline(None, out / "compensated", args.domain_id, model_path=comp)
+        bag2 = _clean_run(out / "compensated", args.domain_id, comp)
     return _fidelity(out, bag, bag2, target_path, sensor)
+
+
+def _clean_run(out: Path, domain_id: int | None, model: Path | None = None,
+               attempts: int = 3) -> Path:
+    """The default scenario on the pipeline, repeated (up to ``attempts`` runs) while the
+    machine starves it: a starved run measures the VM, not the emulation."""
+    from stewart_emulator.core.scenario import load_scenario
+
+    rate = load_scenario(config_path("scenarios", "default.yaml")).rate_hz
+    for i in range(attempts):
+        res = run_pipeline_result(None, out, domain_id, model_path=model)
+        if not starved(res, rate) or i == attempts - 1:
+            return res.bag
+        print("   repeating the run", file=sys.stderr)
+    return res.bag
 
 
 def _fidelity(out: Path, bag1: Path, bag2: Path, target_path: str, sensor_name: str) -> int:

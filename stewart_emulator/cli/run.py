@@ -31,6 +31,13 @@ def run_pipeline(scenario_path: str | None, out: str | Path, domain_id: int | No
                  model_path: str | Path | None = None) -> Path:
     """Run a scenario (its model replaced by the one at ``model_path`` when given) and return
     the bag directory written."""
+    return run_pipeline_result(scenario_path, out, domain_id, model_path).bag
+
+
+def run_pipeline_result(scenario_path: str | None, out: str | Path,
+                        domain_id: int | None = None, model_path: str | Path | None = None):
+    """:func:`run_pipeline`, returning the runner's ``RunResult`` (bag, counts, emulator
+    statistics)."""
     from stewart_emulator.core.model import Model
     from stewart_emulator.ros.runner import run_scenario
 
@@ -52,7 +59,36 @@ def run_pipeline(scenario_path: str | None, out: str | Path, domain_id: int | No
     print(file=sys.stderr)
     counts = ", ".join(f"{k} {v}" for k, v in sorted(res.recorded.items()))
     print(f"recorded {bag}: {counts}", file=sys.stderr)
-    return bag
+    why = starved(res, sc.rate_hz)
+    if why:
+        print(f"warning: {why}: the process was starved of CPU; this recording is not a "
+              "clean measurement", file=sys.stderr)
+    return res
+
+
+#: A recorded stream with a gap longer than this (s), or missing more than STARVED_LOST of
+#: its messages, was starved (the executor fell seconds behind and its queues overflowed).
+STARVED_GAP_S = 0.1
+STARVED_LOST = 0.01
+
+
+def starved(res, rate_hz: float) -> str:
+    """Why a run is no clean measurement ('' when it is one): the emulator's watchdog faded
+    its output (setpoints late), or a recorded stream has gaps or lost messages."""
+    from stewart_emulator.io.bag import read_topic
+
+    trips = int(res.emulator_stats.get("watchdog_trips", 0) or 0)
+    if trips:
+        return f"the emulator's watchdog faded the output {trips} time(s) (setpoints late)"
+    for topic in ("/stewart/setpoint", "/stewart/platform/pose"):
+        t = read_topic(res.bag, topic).t_s
+        if t.size < 2:
+            return f"{topic} is empty"
+        gap = float(max(t[1:] - t[:-1]))
+        lost = 1.0 - t.size / ((t[-1] - t[0]) * rate_hz + 1.0)
+        if gap > STARVED_GAP_S or lost > STARVED_LOST:
+            return f"{topic} lost {100 * max(lost, 0.0):.1f} % of its messages (gap {gap:.2f} s)"
+    return ""
 
 
 def run(args: argparse.Namespace) -> int:
