@@ -132,7 +132,8 @@ def score_case(cli, cases, res, case):
             story.append('crash'); named.append('crash'); good = False; break
         e0 = d['baseline']['error'] if e0 is None else e0
         v = d.get('verdict')
-        named.append(label(v) if v else 'none')
+        nxt = (v or {}).get('next')
+        named.append((label(v) + (f' (+{label(nxt)} next)' if isinstance(nxt, dict) else '')) if v else 'none')
         if not todo:                      # every effect found: this round must be null
             story.append(f'then {v["effect"]} {v.get("action")} (false alarm)' if v else 'then none')
             good = good and v is None
