@@ -62,6 +62,9 @@ GAIN_LIMIT_DB = 6.0
 F_TEST_ALPHA = 0.01
 #: Terms damped more than this are low-passes (a Butterworth has 0.71), not modes: not inverted.
 MAX_MODE_DAMPING = 0.5
+#: Search ranges of a host mode's natural frequency (Hz) and damping ratio (-).
+FREQ_BOUNDS_HZ = (0.2, 200.0)
+DAMPING_BOUNDS = (0.005, 1.0)
 #: Smallest peak-to-peak setpoint motion that counts a DOF as driven (m or rad).
 MIN_EXCITATION = 1e-3
 
@@ -231,8 +234,10 @@ def _main_only(meas: Measurement) -> Measurement:
 
 def _fit(meas: Measurement, sens: list[np.ndarray], st: _Structure, starts: list[np.ndarray]):
     """Best least-squares fit of structure ``st`` from several starts."""
-    lo = [0.0] + ([-2.0] if st.gain else []) + [math.log(0.2), math.log(0.005)] * st.n_modes
-    hi = [1.0] + ([2.0] if st.gain else []) + [math.log(200.0), math.log(1.0)] * st.n_modes
+    lo = [0.0] + ([-2.0] if st.gain else []) + [math.log(FREQ_BOUNDS_HZ[0]),
+                                                 math.log(DAMPING_BOUNDS[0])] * st.n_modes
+    hi = [1.0] + ([2.0] if st.gain else []) + [math.log(FREQ_BOUNDS_HZ[1]),
+                                                math.log(DAMPING_BOUNDS[1])] * st.n_modes
 
     def resid(p):
         pred = [s * st.response(p, ch.freq_hz) for s, ch in zip(sens, meas.channels)]
@@ -354,8 +359,13 @@ def _host_fit(meas, sens, st: _Structure, fit, n_res: int, host_lines, tests) ->
     i = 1 + int(st.gain)
     mode_objs = []
     for j, (fn, z) in enumerate(modes):
-        mode_objs.append(Mode(fn, z, _ci(fit.x[i + 2 * j], se[i + 2 * j], q, True),
-                              _ci(fit.x[i + 2 * j + 1], se[i + 2 * j + 1], q, True)))
+        # Intervals clipped to the search bounds (a damping the band cannot see is undetermined:
+        # its interval is then the whole range).
+        f_ci = _ci(fit.x[i + 2 * j], se[i + 2 * j], q, True)
+        z_ci = _ci(fit.x[i + 2 * j + 1], se[i + 2 * j + 1], q, True)
+        mode_objs.append(Mode(fn, z, (max(f_ci[0], FREQ_BOUNDS_HZ[0]),
+                                      min(f_ci[1], FREQ_BOUNDS_HZ[1])),
+                              (max(z_ci[0], DAMPING_BOUNDS[0]), min(z_ci[1], DAMPING_BOUNDS[1]))))
     mode_objs.sort(key=lambda m: m.freq_hz)
     g_ci = _ci(fit.x[1], se[1], q, True) if st.gain else (1.0, 1.0)
     ch0 = meas.channels[0]
@@ -437,7 +447,9 @@ class Compensation:
         out = []
         for n in self.notches:
             out.append({"effect": "notch", "params": n.params,
-                        "inverts": f"host mode {n.freq_hz:.3g} Hz, damping {n.damping:.3g}",
+                        "inverts": f"host mode {n.freq_hz:.3g} Hz, damping {n.damping:.3g}"
+                                   + (" (at least 0.05)" if n.damping <= MIN_NOTCH_DAMPING
+                                      else ""),
                         "peak_gain_db": 20 * math.log10(n.peak_gain()), "lag_s": n.lag_s})
         if self.gain_k is not None:
             out.append({"effect": "gain", "params": {"k": self.gain_k},
@@ -457,8 +469,14 @@ def _design_cost(host: HostFit, t_resp: np.ndarray, t0: np.ndarray, f: np.ndarra
     return np.concatenate([r.real, r.imag])
 
 
+#: Least damping given to a notch's zeros (-): a mode far above the band leaves its damping
+#: undetermined (the lines see only its low-frequency side); a sharper notch at an uncertain
+#: frequency would dig a hole beside the host's peak instead of cancelling it.
+MIN_NOTCH_DAMPING = 0.05
+
+
 def _notch(m: Mode, ratio: float, pole_damping: float) -> Notch:
-    return Notch(dofs=None, freq_hz=m.freq_hz, damping=m.damping,
+    return Notch(dofs=None, freq_hz=m.freq_hz, damping=max(m.damping, MIN_NOTCH_DAMPING),
                  pole_freq_hz=m.freq_hz * ratio, pole_damping=pole_damping)
 
 
