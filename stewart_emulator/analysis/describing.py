@@ -257,29 +257,42 @@ def _fundamental(freqs: np.ndarray, powers: np.ndarray, resolution_hz: float) ->
     Candidates are the strongest (best located) peak divided by 1, 2, 3, ...; every peak
     within 20 dB of the strongest must lie within 0.4 frequency bins of a multiple (weaker
     peaks, e.g. a stroke-limited low line with few cycles in the record, are located too
-    poorly to take part; the line search after the period is found still sees them).
+    poorly to take part; the line search after the period is found still sees them).  Peaks
+    within :data:`EDGE_BINS` bins of zero frequency are left out of the test as well: a line
+    with only a few cycles in the record is pulled by the window and the detrend (a 0.1 Hz
+    line in a 30 s record reads 0.116 Hz).
     """
     strong = powers >= powers.max() * 1e-2
+    clear = strong & (freqs >= EDGE_BINS * resolution_hz)
+    if np.count_nonzero(clear) >= 2:
+        strong = clear
     fs, ps = freqs[strong], powers[strong]
     base = float(fs[np.argmax(ps)])
     for m in range(1, 400):
         f0 = base / m
         if f0 < 1.5 * resolution_hz:
             break
-        fitted = _fit_comb(fs, f0, 0.4 * resolution_hz)
+        fitted = _fit_comb(fs, ps, f0, 0.4 * resolution_hz)
         if fitted is not None:
             return fitted
     raise AnalysisError("the input's spectral lines share no common period within the record: "
                         "it needs at least two whole periods of a periodic signal")
 
 
-def _fit_comb(fs: np.ndarray, f0: float, tol_hz: float) -> float | None:
-    """``f0`` refitted to the peaks ``fs`` if each lies on one of its multiples, else None.
+#: Spectral peaks closer than this many bins to zero frequency do not decide the period.
+EDGE_BINS = 4.0
 
-    Peaks are taken in ascending order and ``f0`` is refitted after each, so that the error of
-    the first guess is not multiplied up to the highest harmonics.
+
+def _fit_comb(fs: np.ndarray, ps: np.ndarray, f0: float, tol_hz: float) -> float | None:
+    """``f0`` refitted to the peaks ``fs`` (powers ``ps``) if each lies on one of its
+    multiples, else None.
+
+    Peaks are taken strongest (best located) first and ``f0`` is refitted by least squares
+    after each, so that neither the error of the first guess nor a weak peak's is multiplied
+    up to the other harmonics.
     """
-    fs = np.sort(fs)
+    order = np.argsort(-np.asarray(ps))
+    fs = np.asarray(fs)[order]
     n_acc: list[float] = []
     for i, fi in enumerate(fs):
         n = round(fi / f0)

@@ -345,23 +345,42 @@ def _projector(t_s, freq_hz, t0_s, period_s, n_periods) -> list:
     return proj
 
 
-def _spread_dof(per_period: np.ndarray) -> float:
-    """Degrees of freedom of the total (real plus imaginary) variance of a complex mean
-    estimated from the spread of ``p`` periods: ``2 (p - 1)``."""
-    p = per_period.shape[0]
-    return 2.0 * (p - 1) if p >= 2 else math.inf
+#: Lines whose frequencies lie within this factor of a line pool their noise estimate with
+#: it (at least :data:`POOL_MIN` lines): noise is smooth in frequency, a variance from two or
+#: three periods alone is not (its inverse has a heavy tail).
+POOL_SPAN = 2.5
+POOL_MIN = 3
 
 
-def _stats(per_period: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and standard error of the mean of per-period complex values, times ``scale``."""
+def _stats(per_period: np.ndarray, scale: np.ndarray, freq_hz: np.ndarray,
+           domain: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """Mean of per-period complex values times ``scale``, its standard error, and the degrees
+    of freedom of that standard error.
+
+    The variance of each line's mean comes from the spread over the ``p`` periods, taken back
+    to the output's own domain (``domain``; where its noise is white) and pooled with the
+    lines nearby (:data:`POOL_SPAN`, :data:`POOL_MIN`), so that it has ``2 (p - 1)`` degrees
+    of freedom per pooled line instead of ``2 (p - 1)``.
+    """
     p = per_period.shape[0]
     mean = per_period.mean(axis=0) * scale
-    if p >= 2:
-        se = np.sqrt(np.sum(np.abs(per_period - per_period.mean(axis=0)) ** 2, axis=0)
-                     / (p - 1) / p) * np.abs(scale)
-    else:
-        se = np.abs(mean) * 0.0 + np.abs(mean).mean() * 0.05
-    return mean, se
+    if p < 2:
+        return mean, np.abs(mean) * 0.0 + np.abs(mean).mean() * 0.05, math.inf
+    var = np.sum(np.abs(per_period - per_period.mean(axis=0)) ** 2, axis=0) / (p - 1) / p
+    w = np.abs(2 * np.pi * np.asarray(freq_hz, dtype=float)) ** (2 * domain_order(domain))
+    v_out = var * w
+    f = np.asarray(freq_hz, dtype=float)
+    pooled, counts = np.empty_like(v_out), []
+    for k in range(f.shape[0]):
+        ratio = np.maximum(f, 1e-12) / max(f[k], 1e-12)
+        near = np.flatnonzero((ratio <= POOL_SPAN) & (ratio >= 1.0 / POOL_SPAN))
+        if near.size < POOL_MIN:
+            near = np.argsort(np.abs(np.log(np.maximum(f, 1e-12) / max(f[k], 1e-12))),
+                              kind="stable")[:min(POOL_MIN, f.shape[0])]
+        pooled[k] = float(np.mean(v_out[near]))
+        counts.append(near.size)
+    se = np.sqrt(pooled / np.maximum(w, 1e-300)) * np.abs(scale)
+    return mean, se, 2.0 * (p - 1) * float(min(counts))
 
 
 def _run_channels(i: int, run: Run, dof: str, df: DescribingFunction,
@@ -369,29 +388,24 @@ def _run_channels(i: int, run: Run, dof: str, df: DescribingFunction,
     f = run.exc.freq_hz
     u_mean = cu.mean(axis=0)
     # The value comes from the same line fit as every prediction (consistent by construction);
-    # the describing function supplies its standard errors where its lines match.
-    pp = per_period_lines(run, dof, f)
-    h, se = _stats(pp, 1.0 / u_mean)
-    nu = _spread_dof(pp)
-    if df.gain_se is not None and df.freq_hz.shape == f.shape and np.allclose(df.freq_hz, f):
-        se = np.hypot(df.gain_se, np.radians(df.phase_se_deg) * np.abs(df.response))
-        nu = 2.0 * df.ci_dof
+    # its standard error from the periods' spread, pooled over nearby lines (_stats).
+    h, se, nu = _stats(per_period_lines(run, dof, f), 1.0 / u_mean, f, run.out[dof][2])
     ref = np.maximum(np.abs(h), 1e-12)
     chans = [Channel(dof, "main", i, dof, f, h, se, ref, nu)]
     for e in run.out:
         if e == dof:
             continue
-        pp = per_period_lines(run, e, f, dof=dof)
-        m, se = _stats(pp, 1.0 / u_mean)
-        chans.append(Channel(f"{dof}->{e}", "cross", i, e, f, m, se, ref, _spread_dof(pp)))
+        m, se, nu = _stats(per_period_lines(run, e, f, dof=dof), 1.0 / u_mean, f,
+                           run.out[e][2])
+        chans.append(Channel(f"{dof}->{e}", "cross", i, e, f, m, se, ref, nu))
     nyq = 0.45 / max(run.dt_s, float(np.median(np.diff(run.out[dof][0]))))
     fh = harmonic_freqs(run.exc, nyq)
     amp = float(np.sqrt(np.mean(np.abs(u_mean) ** 2)))
     if fh.size:
-        pp = per_period_lines(run, dof, fh)
-        m, se = _stats(pp, np.full(fh.shape, 1.0 / amp))
+        m, se, nu = _stats(per_period_lines(run, dof, fh), np.full(fh.shape, 1.0 / amp), fh,
+                           run.out[dof][2])
         chans.append(Channel(f"{dof}:harmonics", "harmonic", i, dof, fh, m, se,
-                             np.full(fh.shape, float(np.mean(ref))), _spread_dof(pp)))
+                             np.full(fh.shape, float(np.mean(ref))), nu))
     if run.out[dof][2] == "position":
         chans.append(_dc_channel(i, run, dof))
     return chans

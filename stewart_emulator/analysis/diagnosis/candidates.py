@@ -413,9 +413,14 @@ class AddNonlinear(Candidate):
 class Pair(Candidate):
     """Two candidates fitted jointly: ``first`` then ``second`` applied to the model.
 
-    Both must predict analytically from the baseline's channel values (linear additions and
-    refits of linear blocks), so that the pair's prediction is the second's on the first's.
+    The second predicts analytically from the first's channel values: a linear addition (at
+    the chain's end, so that it acts on whatever the first produced, harmonics included) or a
+    refit of a linear block; after a nonlinear first, only additions and delay refits (a
+    delay commutes with every time-invariant block, nonlinear ones too), see
+    :func:`composes_after`.
     """
+
+    polish_nfev = 25
 
     def __init__(self, first: Candidate, second: Candidate, starts: dict | None = None
                  ) -> None:
@@ -430,6 +435,10 @@ class Pair(Candidate):
     @property
     def n_blocks(self) -> int:
         return 2
+
+    @property
+    def expensive(self) -> bool:  # type: ignore[override]
+        return self.first.expensive or self.second.expensive
 
     def label(self) -> str:
         return f"{self.first.label()} + {self.second.label()}"
@@ -476,6 +485,15 @@ class Pair(Candidate):
         a, b = self._split(values)
         return (f"{self.first.evidence(problem, a)}; together with "
                 f"{self.second.evidence(problem, b)}")
+
+
+def composes_after(first: Candidate, second: Candidate) -> bool:
+    """Whether ``second``'s analytic prediction on top of ``first``'s is exact."""
+    if second.expensive:
+        return False
+    if not first.expensive:
+        return True
+    return second.action == "add" or bool(getattr(getattr(second, "old", None), "delay_s", 0))
 
 
 class Simulated(Candidate):

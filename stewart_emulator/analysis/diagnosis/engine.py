@@ -31,11 +31,11 @@ from scipy import stats
 from stewart_emulator.analysis.compare import FLOOR, misfit
 from stewart_emulator.analysis.diagnosis.candidates import (CANDIDATE_FACTORIES,
                                                             PAIR_FACTORIES, Candidate, Pair,
-                                                            Simulated)
+                                                            Simulated, composes_after)
 from stewart_emulator.analysis.diagnosis.fitting import (P_SIGNIFICANT, CandidateFit, clean,
                                                          f_test, fit_candidate, setup)
 from stewart_emulator.analysis.diagnosis.problem import Problem
-from stewart_emulator.analysis.measurement import Measurement
+from stewart_emulator.analysis.measurement import Measurement, window
 from stewart_emulator.core.model import Model
 
 #: Pooled harmonic-line F-test p-value below which distortion counts as detected.
@@ -91,10 +91,56 @@ def nonlinearity(problem: Problem) -> dict:
     p_harm = min(1.0, min(p_values) * len(p_values)) if p_values else 1.0
     ratio = float(np.mean(ratios)) if ratios else 0.0
     amp = _amplitude_dependence(problem)
-    detected = bool(p_harm < P_DISTORTION or amp["significant"])
+    p_im = intermodulation_p_value(problem)
+    detected = bool(p_harm < P_DISTORTION or p_im < P_DISTORTION or amp["significant"])
     problem.nonlin = {"detected": detected, "distortion_ratio": ratio,
-                      "harmonics_p_value": p_harm, "amplitude_dependence": amp["change"]}
+                      "harmonics_p_value": p_harm, "intermodulation_p_value": p_im,
+                      "amplitude_dependence": amp["change"]}
     return problem.nonlin
+
+
+def intermodulation_bins(lines: Sequence[int], top: int) -> np.ndarray:
+    """Harmonics of the period (below ``top``) hit by a second- or third-order product of
+    the excited ``lines`` (``|+-a +- b|``, ``|+-a +- b +- c|``, repeats allowed) that are
+    not themselves excited: where a nonlinearity's distortion shows apart from the lines."""
+    k = np.unique(np.asarray(lines, dtype=int))
+    signed = np.concatenate([k, -k])
+    two = np.abs(signed[:, None] + signed[None, :]).ravel()
+    three = np.abs(two[:, None] + signed[None, :]).ravel()
+    hit = np.unique(np.concatenate([two, three]))
+    return hit[(hit > 0) & (hit < top) & ~np.isin(hit, k)]
+
+
+def intermodulation_p_value(problem: Problem) -> float:
+    """F-test for distortion at the intermodulation bins of the first run's driven output.
+
+    The residual of the measured output against the baseline prediction (both on the
+    output's stamps) is resampled per whole period; at every intermodulation bin
+    (:func:`intermodulation_bins`) its mean over the periods is compared with the bins'
+    pooled period-to-period variance: ``mean |c|^2 / (var / p)`` is F(2M, 2M(p-1)) for a
+    linear system (M bins, p periods).  Many bins make it far more sensitive than the 2x and
+    3x harmonics alone (a multisine whose third-order products miss its lines, as the shipped
+    ones do, leaves them all free)."""
+    run, dof = problem.meas.runs[0], problem.dof
+    t_o, y, _ = run.out[dof]
+    x0 = problem.base_outputs[0][dof][1]
+    t0, n = window(run, dof)
+    if n < 2:
+        return 1.0
+    period = run.exc.period_s
+    m = max(int(round(period / float(np.median(np.diff(t_o))))), 8)
+    grid = t0 + period * (np.arange(n * m) / m)
+    r = np.interp(grid, t_o, y - x0).reshape(n, m)
+    c = np.fft.rfft(r, axis=1) * (2.0 / m)
+    top = min(c.shape[1] - 1, int(0.9 * c.shape[1]), 3 * int(np.max(run.exc.harmonic)) + 1)
+    bins = intermodulation_bins(run.exc.harmonic, top)
+    if bins.size < 2:
+        return 1.0
+    cb = c[:, bins]
+    var = float(np.mean(np.sum(np.abs(cb - cb.mean(axis=0)) ** 2, axis=0) / (n - 1)))
+    stat = float(np.mean(np.abs(cb.mean(axis=0)) ** 2)) / max(var / n, 1e-300)
+    mdof = 2 * bins.size
+    return float(stats.f.sf(stat, mdof, mdof * (n - 1)))
 
 
 def _amplitude_dependence(problem: Problem) -> dict:
@@ -302,7 +348,7 @@ def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
     """Pairs fitted jointly, each significant against its own first member alone, best
     first (by the look-alike order among ties)."""
     n = problem.meas.real_dof
-    firsts = [f for f in fits if f.significant and not f.candidate.expensive][:PAIR_FIRSTS]
+    firsts = [f for f in fits if f.significant][:PAIR_FIRSTS]
     seconds_pool = [c for fac in factories for c in fac(problem) if not c.expensive]
     pairs = []
     for f in firsts:
@@ -310,7 +356,7 @@ def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
         sub_chi2 = f.chi2
         seconds = []
         for c in seconds_pool:
-            if _same_target(c, f.candidate):
+            if _same_target(c, f.candidate) or not composes_after(f.candidate, c):
                 continue
             # The first alone is a compromise between the two effects, so the second need
             # not be significant on top of it: a statistical improvement is enough to be
