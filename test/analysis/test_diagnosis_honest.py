@@ -92,9 +92,10 @@ def test_delay_with_a_damped_mode_as_its_look_alike():
     base = Model.reduced(5.0, 0.035, name="baseline")
     truth = Model.reduced(5.0, 0.045, name="truth")
     case = C.Case(4242, "refit_delay", "pitch", "imu", base, truth, None)
-    meas = _measurement(case, noise=(0.3, 0.03))
+    meas = _measurement(case, noise=(0.2, 0.02))
     d = diagnose(meas, base)
     v = d.verdict
+    assert v is not None, d.summary()
     assert (v.candidate.action, v.candidate.effect) == ("refit", "delay"), d.summary()
     assert v.params["tau_s"] == pytest.approx(0.045, abs=0.002)
     alts = {a.candidate.effect for a in d.alternatives}

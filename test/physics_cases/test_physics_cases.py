@@ -225,6 +225,8 @@ E2E = {
 # ascending order, starting from the lowest line, the worst located one (few cycles, the
 # fade-in): 3 periods of 10 s whose lowest line is the 1st harmonic -> "no common period";
 # lines 3, 5, 15, 35, 87 of 12.5 s -> a wrong period of 19.97 s -> "less than two periods".
+# (Both found since the comb is anchored on the strongest line and lines within 4 bins of zero
+# frequency are left out of the period test: analysis/describing.py _fundamental.)
 KNOWN_BAD = {"period10_fundamental": dict(seed=106, kind="none", dof="heave", period=10.0),
              "period12.5_comb": dict(seed=102, kind="resonance", dof="heave", imu_hz=500,
                                      hidden=[{"effect": "resonance", "freq_hz": 6.2,
@@ -240,9 +242,7 @@ def e2e_cases(tmp_path_factory):
     return root
 
 
-@pytest.mark.parametrize("name", list(E2E) + [
-    pytest.param(n, marks=pytest.mark.xfail(reason="period search, reported", strict=False))
-    for n in KNOWN_BAD])
+@pytest.mark.parametrize("name", list(E2E) + list(KNOWN_BAD))
 def test_blind_case_end_to_end(e2e_cases, name, tmp_path):
     cli = _cli()
     acc = score_cases.accept_case(cli, e2e_cases, tmp_path, name)

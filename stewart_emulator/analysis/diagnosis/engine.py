@@ -32,8 +32,9 @@ from stewart_emulator.analysis.compare import FLOOR, misfit
 from stewart_emulator.analysis.diagnosis.candidates import (CANDIDATE_FACTORIES,
                                                             PAIR_FACTORIES, Candidate, Pair,
                                                             Simulated, composes_after)
-from stewart_emulator.analysis.diagnosis.fitting import (P_SIGNIFICANT, CandidateFit, clean,
-                                                         f_test, fit_candidate, setup)
+from stewart_emulator.analysis.diagnosis.fitting import (MIN_FALL, MIN_FALL_ABS, P_SIGNIFICANT,
+                                                         CandidateFit, clean, f_test,
+                                                         fit_candidate, setup)
 from stewart_emulator.analysis.diagnosis.problem import Problem
 from stewart_emulator.analysis.measurement import Measurement, window
 from stewart_emulator.core.model import Model
@@ -334,6 +335,13 @@ def _refine_by_simulation(problem: Problem, verdict: CandidateFit, base) -> Cand
     return dataclasses.replace(refined, candidate=verdict.candidate)
 
 
+def _written_model_falls(verdict: CandidateFit, base) -> bool:
+    """Whether the written model's error (the verdict's, after the simulated refit) falls as
+    much as significance asks of a fit."""
+    fall = base.error - verdict.error
+    return fall >= MIN_FALL * base.error and fall >= MIN_FALL_ABS
+
+
 # --- pairs -------------------------------------------------------------------------------
 
 
@@ -548,7 +556,18 @@ def diagnose(meas: Measurement, model: Model, factories: Sequence[Factory] | Non
             alts = [p for p in ties(found, n) if p is not best][:3]
     if verdict is not None:
         verdict = _refine_by_simulation(problem, verdict, base)
-        fits = [verdict] + [f for f in fits if f.candidate is not verdict.candidate]
+        if nxt is None and not _written_model_falls(verdict, base):
+            # The written model must show the fall the fit promised (an analytic shortcut
+            # can flatter a candidate next to a time-varying block): else try the next one.
+            rest = [f for f in fits if f.significant and f.candidate is not verdict.candidate]
+            verdict, alts = None, []
+            for f in sorted(rest, key=simplicity):
+                f = _refine_by_simulation(problem, f, base)
+                if _written_model_falls(f, base):
+                    verdict = f
+                    break
+        if verdict is not None:
+            fits = [verdict] + [f for f in fits if f.candidate is not verdict.candidate]
     test = None
     if verdict is not None and alts:
         vm = verdict.candidate.apply(model, verdict.params, meas.dof)
