@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stewart_emulator.core.effects.delay import lagrange_sample
 from stewart_emulator.core.model import Model, ModelStepper
 from stewart_emulator.core.safety import (
     Envelope, Limiter, SafetyConfig, SetpointGuard, Watchdog, smoothstep5)
@@ -78,14 +79,11 @@ class SetpointBuffer:
 
     @staticmethod
     def _sample_one(tq: float, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        i = int(np.searchsorted(t, tq, side="right"))
-        if i <= 0:
-            return x[0].copy(), np.zeros(6)
-        if i >= t.shape[0]:
-            return x[-1].copy(), np.zeros(6)
-        dt = t[i] - t[i - 1]
-        slope = (x[i] - x[i - 1]) / dt
-        return x[i - 1] + (tq - t[i - 1]) * slope, slope
+        """Value and slope at ``tq`` by causal cubic Lagrange interpolation of the stamps
+        around it (:func:`~stewart_emulator.core.effects.delay.lagrange_sample`: the same
+        fractional delay as the batch model, exact for e^(-s tau) in the band; held, slope
+        0, beyond the newest setpoint)."""
+        return lagrange_sample(t, x, tq)
 
     def sample_scalar(self, tq: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """Like :meth:`sample` with one time for all six DOFs (the common, fast case)."""
@@ -111,19 +109,10 @@ class SetpointBuffer:
         if np.all(t_s == t_s[0]):
             return self._sample_one(float(t_s[0]), t, x) + (held,)
         pos, vel = np.empty(6), np.empty(6)
-        uniq = np.unique(t_s)
-        for tq in uniq:
+        for tq in np.unique(t_s):
             cols = t_s == tq
-            i = int(np.searchsorted(t, tq, side="right"))
-            if i <= 0:
-                pos[cols], vel[cols] = x[0, cols], 0.0
-            elif i >= n:
-                pos[cols], vel[cols] = x[-1, cols], 0.0
-            else:
-                t0, t1 = t[i - 1], t[i]
-                a = (tq - t0) / (t1 - t0)
-                pos[cols] = x[i - 1, cols] + a * (x[i, cols] - x[i - 1, cols])
-                vel[cols] = (x[i, cols] - x[i - 1, cols]) / (t1 - t0)
+            p, v = lagrange_sample(t, x[:, cols], float(tq))
+            pos[cols], vel[cols] = p, v
         return pos, vel, held
 
 

@@ -83,3 +83,25 @@ def test_resync_after_long_suspension():
     assert em.stats.resyncs == 1
     out = em.advance_to(100.2)
     assert len(out) == 11 and abs(out[0].t_s - 100.0) < 1e-9  # the grid restarted at 100 s
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 250.0, 500.0])
+def test_realtime_fractional_delay_within_the_band(rate_hz):
+    """The node path realises a delay that is no whole number of ticks as the batch model
+    does (causal cubic Lagrange): at 7.1 Hz within 0.05 dB and 0.1 deg of e^(-s tau), with
+    setpoints at the tick rate (linear interpolation lost 0.22 dB at 100 Hz)."""
+    from stewart_emulator.core.signals import Multisine
+
+    tau = 0.0373  # 3.73 ticks at 100 Hz
+    sig = Multisine("heave", (7.1,), (0.2,), period_s=10.0, n_periods=2, fade_s=1.0)
+    model = Model.from_dict({"name": "d", "blocks": [{"effect": "delay", "tau_s": tau}]})
+    _, tc, xc, out = run_emulator(rate_hz, sig, model, cmd_rate_hz=rate_hz)
+    ts = np.array([o.t_s for o in out])
+    y = np.array([o.pos[2] for o in out])
+    w0 = sig.measurement_window_s[0] + sig.period_s
+    so, si = (ts >= w0) & (ts < w0 + sig.period_s - 1e-9), (tc >= w0) & (tc < w0 + sig.period_s
+                                                                          - 1e-9)
+    h = line_response(ts[so], y[so], 7.1) / line_response(tc[si], xc[si, 2], 7.1)
+    h_true = np.exp(-2j * np.pi * 7.1 * tau)
+    assert abs(20 * np.log10(abs(h / h_true))) < 0.05
+    assert abs(np.degrees(np.angle(h / h_true))) < 0.1
