@@ -52,13 +52,12 @@ def run_pipeline_result(scenario_path: str | None, out: str | Path,
     print(f"model {sc.model.describe()}; host {sc.host.describe()}; IMU {sc.imu.name}; "
           f"{sc.duration_s:.0f} s in real time", file=sys.stderr)
 
-    def progress(frac: float) -> None:
-        print(f"\r  running ... {100 * frac:3.0f}%", end="", file=sys.stderr, flush=True)
+    from stewart_emulator.cli.progress import Progress
 
-    res = run_scenario(sc, bag, domain_id=domain_id, progress=progress)
-    print(file=sys.stderr)
+    prog = Progress("running", total=1.0)  # a live line on a terminal, plain lines in a log
+    res = run_scenario(sc, bag, domain_id=domain_id, progress=prog.fraction)
     counts = ", ".join(f"{k} {v}" for k, v in sorted(res.recorded.items()))
-    print(f"recorded {bag}: {counts}", file=sys.stderr)
+    prog.finish(f"recorded {bag}: {counts}")
     why = starved(res, sc.rate_hz)
     if why:
         print(f"warning: {why}: the process was starved of CPU; this recording is not a "
@@ -92,6 +91,16 @@ def starved(res, rate_hz: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    bag = run_pipeline(args.scenario, args.out, args.domain_id, args.model)
-    print(bag)
+    from stewart_emulator.cli.progress import print_next
+
+    res = run_pipeline_result(args.scenario, args.out, args.domain_id, args.model)
+    model = args.model
+    if model is None:  # the model the emulator ran, for the next command
+        model = fresh_path(Path(args.out) / "model.yaml")
+        load_scenario(Path(args.scenario) if args.scenario else
+                      config_path("scenarios", "default.yaml")).model.save(model)
+    print_next([f"stewart-emulator analyse {res.bag} --dof heave --report {args.out}/report",
+                f"stewart-emulator diagnose {res.bag} --model {model} --dof heave "
+                f"--report {args.out}/diagnosis"])
+    print(res.bag)
     return 0
