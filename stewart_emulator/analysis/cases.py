@@ -147,7 +147,10 @@ def make_case(seed: int, kind: str | None = None) -> Case:
     if kind == "rate_limit":
         peak = _peak_speed(dof)
         spec["max_rate"] = params["max_rate"] = _u(rng, 0.35, 0.7) * peak
-    return Case(seed, kind, dof, output, base, base.with_block(block_from_dict(spec)),
+    # A sample-and-hold is a slower stage feeding the platform: it sits at the chain's input,
+    # so that the platform's dynamics act on its staircase (and the IMU sees its images).
+    at = 0 if kind == "sample_hold" else None
+    return Case(seed, kind, dof, output, base, base.with_block(block_from_dict(spec), at),
                 (kind, "add"), params)
 
 

@@ -132,6 +132,10 @@ class Block:
     offline_signature: ClassVar[bool] = False
     #: Effect of a simpler candidate this one extends (it must beat that one too).
     nests: ClassVar[str | None] = None
+    #: Where the diagnosis writes an added block: ``"output"`` (the chain's end) or
+    #: ``"input"`` (its start: a slower stage feeding the platform, e.g. a sample-and-hold,
+    #: whose images the platform's dynamics then filter, as in a real system).
+    chain_position: ClassVar[str] = "output"
 
     def __init__(self, dofs: Sequence[str] | None = None, **params: Any) -> None:
         unknown = sorted(set(params) - set(self.PARAMS))

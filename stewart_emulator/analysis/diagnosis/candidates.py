@@ -166,7 +166,8 @@ class AddLinear(Candidate):
         return pred
 
     def apply(self, model, values, dof):
-        return model.with_block(self.block(values, dof))
+        at = 0 if self.cls.chain_position == "input" else None
+        return model.with_block(self.block(values, dof), at)
 
     def report_params(self, values):
         return {**self.fixed, **values}
@@ -453,8 +454,8 @@ class Pair(Candidate):
         for tag, cand in (("1:", self.first), ("2:", self.second)):
             for p in cand.params(problem):
                 s = self.start_values.get(tag + p.name)
-                out.append(Param(tag + p.name, p.spec, (s,) if s is not None else p.starts,
-                                 p.bounds))
+                starts = p.starts if s is None else tuple(np.atleast_1d(s).tolist())
+                out.append(Param(tag + p.name, p.spec, starts, p.bounds))
         return tuple(out)
 
     def predict(self, problem, values):

@@ -354,34 +354,45 @@ def _same_target(a: Candidate, b: Candidate) -> bool:
 def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
               factories: Sequence[Factory] = PAIR_FACTORIES) -> list[CandidateFit]:
     """Pairs fitted jointly, each significant against its own first member alone, best
-    first (by the look-alike order among ties)."""
+    first (by the look-alike order among ties).
+
+    The first member alone is a compromise between the two effects (a delay refit that also
+    takes a low-pass's lag), so a second member need not improve on it by itself: after an
+    analytic first, every composable second is fitted jointly with it, from the first's
+    values and the second's own (its single fit, and its fit on top of the first); after an
+    expensive (simulated) first only the :data:`PAIR_SECONDS` seconds that improve on it.
+    """
     n = problem.meas.real_dof
     firsts = [f for f in fits if f.significant][:PAIR_FIRSTS]
     seconds_pool = [c for fac in factories for c in fac(problem) if not c.expensive]
+    singles = {_member_key(f.candidate): f for f in fits}
     pairs = []
     for f in firsts:
         sub = problem.with_base(f.candidate.predict(problem, f.params))
-        sub_chi2 = f.chi2
         seconds = []
         for c in seconds_pool:
             if _same_target(c, f.candidate) or not composes_after(f.candidate, c):
                 continue
-            # The first alone is a compromise between the two effects, so the second need
-            # not be significant on top of it: a statistical improvement is enough to be
-            # tried jointly, where the pair is judged.
-            s = fit_candidate(sub, c, sub_chi2, f.error)
-            if s is not None and s.p_value < P_SIGNIFICANT and s.plausible:
-                seconds.append(s)
+            s = fit_candidate(sub, c, f.chi2, f.error)
+            if s is None or not s.plausible:
+                continue
+            if f.candidate.expensive and not s.p_value < P_SIGNIFICANT:
+                continue
+            seconds.append(s)
         seconds.sort(key=lambda s: s.bic)
-        for s in seconds[:PAIR_SECONDS]:
-            starts = {**{f"1:{k}": v for k, v in f.params.items()},
-                      **{f"2:{k}": v for k, v in s.params.items()}}
+        if f.candidate.expensive:
+            seconds = seconds[:PAIR_SECONDS]
+        for s in seconds:
+            own = singles.get(_member_key(s.candidate))
+            starts = {f"1:{k}": v for k, v in f.params.items()}
+            for k, v in s.params.items():
+                alt = own.params.get(k) if own is not None else None
+                starts[f"2:{k}"] = (v,) if alt is None or alt == v else (v, alt)
             pc = fit_candidate(problem, Pair(f.candidate, s.candidate, starts), base.chi2,
                                base.error)
             if pc is None:
                 continue
-            k2 = s.n_params
-            ok = (f_test(f.chi2, pc.chi2, k2, n, pc.n_params) < P_SIGNIFICANT
+            ok = (f_test(f.chi2, pc.chi2, s.n_params, n, pc.n_params) < P_SIGNIFICANT
                   and pc.significant)
             pairs.append(dataclasses.replace(pc, significant=ok))
     pairs = _unique_pairs(pairs)
@@ -391,7 +402,9 @@ def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
 
 
 def _member_key(c: Candidate) -> tuple:
-    return (c.action, c.effect, getattr(c, "index", None),
+    # Delays commute and add up: a refit of either delay block of a chain is the same story.
+    index = None if c.action == "refit" and c.effect == "delay" else getattr(c, "index", None)
+    return (c.action, c.effect, index,
             tuple(sorted(getattr(c, "fixed", {}).items())), getattr(c, "at", None))
 
 

@@ -56,6 +56,7 @@ class SampleHold(Block):
 
     offer = "linear"
     offline_signature = True
+    chain_position = "input"
 
     def evidence(self, ctx):
         return (f"sinc-shaped droop with half a period of lag: a sample-and-hold every "
