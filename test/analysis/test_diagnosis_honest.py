@@ -86,20 +86,21 @@ def test_outside_flag_is_calibrated():
 
 
 def test_delay_with_a_damped_mode_as_its_look_alike():
-    """An extra delay in pitch, noisy gyro: the verdict is the delay (a refit, one parameter);
-    a damped mode above the band explains the data as well and is listed, with a test band
-    above the tested lines that would separate them."""
+    """A damped mode just above the band (14 Hz, damping 0.4) in pitch with a noisy gyro:
+    on the 0.1-7.1 Hz lines it looks like extra delay.  The verdict is the simpler story, a
+    delay refit (one parameter, a block the model has); the mode explains the data as well
+    and is listed, with a test band above the tested lines that would separate the two."""
     base = Model.reduced(5.0, 0.035, name="baseline")
-    truth = Model.reduced(5.0, 0.045, name="truth")
-    case = C.Case(4242, "refit_delay", "pitch", "imu", base, truth, None)
+    truth = base.with_block(block_from_dict({"effect": "resonance", "freq_hz": 14.0,
+                                             "damping": 0.4, "dofs": ["pitch"]}))
+    case = C.Case(4243, "resonance", "pitch", "imu", base, truth, None)
     meas = _measurement(case, noise=(0.2, 0.02))
     d = diagnose(meas, base)
     v = d.verdict
     assert v is not None, d.summary()
     assert (v.candidate.action, v.candidate.effect) == ("refit", "delay"), d.summary()
-    assert v.params["tau_s"] == pytest.approx(0.045, abs=0.002)
-    alts = {a.candidate.effect for a in d.alternatives}
-    assert "resonance" in alts, d.summary()
+    modes = [a for a in d.alternatives if a.candidate.effect == "resonance"]
+    assert modes and 10.0 < modes[0].params["freq_hz"] < 17.75, d.summary()
     test = d.to_json()["verdict"]["discriminating_test"]
     top_line = max(float(ch.freq_hz.max()) for ch in meas.channels if ch.kind == "main")
     assert test["kind"] == "band" and test["separable"], test

@@ -11,8 +11,8 @@ For every candidate the host
 3. scores it with an F-test against the baseline (it pays for each parameter it adds) and
    by BIC;
 4. marks it significant only when the F-test rejects the baseline at ``P_SIGNIFICANT``, it
-   removes at least ``MIN_FALL`` of the baseline error (a practical effect size), and the
-   fitted effect is physically plausible.
+   removes at least ``MIN_FALL`` of the baseline error (a practical effect size), the
+   fitted effect is physically plausible, and no parameter is pinned at a bound.
 """
 
 from __future__ import annotations
@@ -233,12 +233,14 @@ def score(problem: Problem, cand: Candidate, params: tuple, res: lsq.LsqResult,
     p_value = f_test(base_chi2, mf.chi2, k, n)
     fall = base_error - mf.error
     ok = cand.plausible(problem, vals)
+    pinned = at_bound(params, vals)
+    # A fit pinned at a bound of its plausible region stands in for something else: it is
+    # listed, never the verdict.
     sig = (p_value < P_SIGNIFICANT and fall >= MIN_FALL * base_error and fall >= MIN_FALL_ABS
-           and ok)
+           and ok and not pinned)
     bic = mf.chi2 + (k + cand.structure_cost) * math.log(max(n, 2))
     return CandidateFit(cand, vals, ci, mf.error, mf.chi2, k, p_value, bic, sig,
-                        cand.evidence(problem, vals), tuple(cand.dofs(problem)),
-                        at_bound(params, vals), ok)
+                        cand.evidence(problem, vals), tuple(cand.dofs(problem)), pinned, ok)
 
 
 def f_test(chi2_simple: float, chi2_rich: float, k_extra: int, n: int,
