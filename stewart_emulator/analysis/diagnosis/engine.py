@@ -57,6 +57,8 @@ CHI2_TIE = 5.99
 #: First members tried for pairs, and second members kept per first.
 PAIR_FIRSTS = 4
 PAIR_SECONDS = 3
+#: Nonlinear effects (the best placement of each) that start pairs when distortion is seen.
+PAIR_NONLINEAR = 4
 #: Relative difference, in units of the measurement's relative noise, that a discriminating
 #: test must expect.
 DISCRIMINATE_SIGMAS = 3.0
@@ -364,6 +366,20 @@ def fit_pairs(problem: Problem, fits: Sequence[CandidateFit], base,
     """
     n = problem.meas.real_dof
     firsts = [f for f in fits if f.significant][:PAIR_FIRSTS]
+    if nonlinearity(problem)["detected"]:
+        # Distortion says a nonlinear element is there: the best of each nonlinear effect
+        # starts a pair (up to PAIR_NONLINEAR of them) when it improves on the baseline at
+        # all, even where linear stand-ins fit the lines better alone (a rate limit whose
+        # delay is missing removes less than MIN_FALL of the error by itself).
+        seen: set = set()
+        for f in sorted((f for f in fits if f.candidate.expensive
+                         and f.candidate.action == "add" and f.plausible and not f.at_bound
+                         and f.p_value < P_SIGNIFICANT), key=lambda f: f.chi2):
+            if f.candidate.effect in seen or len(seen) >= PAIR_NONLINEAR:
+                continue
+            seen.add(f.candidate.effect)
+            if f not in firsts:
+                firsts.append(dataclasses.replace(f, significant=True))
     seconds_pool = [c for fac in factories for c in fac(problem) if not c.expensive]
     singles = {_member_key(f.candidate): f for f in fits}
     pairs = []
