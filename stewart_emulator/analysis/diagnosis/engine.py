@@ -44,6 +44,10 @@ P_DISTORTION = 1e-4
 #: Reduced chi-square (line errors plus the modelling floor) up to which a model counts as
 #: explaining the measurement.
 EXPLAINED_CHI2 = 3.0
+#: Pairs are tried when the best single candidate leaves a reduced chi-square above this
+#: (the modelling floor keeps a right model near 0.1-1; a compromise standing in for two
+#: effects leaves more).
+PAIR_CHI2 = 1.5
 #: Simulated (expensive) candidates polished to their optimum; the others are scored at the
 #: best point of their start grid.
 N_POLISH = 3
@@ -573,7 +577,7 @@ def diagnose(meas: Measurement, model: Model, factories: Sequence[Factory] | Non
     nxt, pair_error = None, None
     n = meas.real_dof
     if pairs and verdict is not None and verdict.chi2 / max(n - verdict.n_params, 1) \
-            > EXPLAINED_CHI2:
+            > PAIR_CHI2:
         found = fit_pairs(problem, fits, base)
         if found and min(p.bic for p in found) < verdict.bic - BIC_TIE:
             best = found[0]

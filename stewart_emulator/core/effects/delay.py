@@ -155,23 +155,42 @@ def lagrange_sample(t_s: np.ndarray, x: np.ndarray, tq_s: float, order: int = LA
     k = min(order + 1, n)
     lo = min(max(0, i - (k + 1) // 2), n - k)
     nodes = t_s[lo:lo + k]
-    c = nodes[k // 2]  # centre the abscissae for conditioning
-    w = lagrange_weights(nodes - c, tq_s - c)
-    dw = _lagrange_derivative_weights(nodes - c, tq_s - c)
+    c = float(nodes[k // 2])  # centre the abscissae for conditioning
+    w, dw = _lagrange_value_and_derivative_weights([float(v) - c for v in nodes], tq_s - c)
     seg = x[lo:lo + k]
-    return w @ seg, dw @ seg
+    return np.asarray(w) @ seg, np.asarray(dw) @ seg
 
 
-def _lagrange_derivative_weights(nodes: np.ndarray, at: float) -> np.ndarray:
-    """Weights of ``p'(at)`` for the polynomial through ``nodes``."""
-    k = nodes.shape[0]
-    dw = np.zeros(k)
+def _lagrange_value_and_derivative_weights(nodes: list, at: float) -> tuple[list, list]:
+    """Weights of ``p(at)`` and ``p'(at)`` for the polynomial through ``nodes`` (plain floats:
+    the real-time tick calls it for every delayed DOF)."""
+    k = len(nodes)
+    d = [at - v for v in nodes]
+    w, dw = [], []
     for i in range(k):
-        denom = np.prod([nodes[i] - nodes[j] for j in range(k) if j != i])
+        denom = 1.0
+        for j in range(k):
+            if j != i:
+                denom *= nodes[i] - nodes[j]
+        prod = 1.0
+        for j in range(k):
+            if j != i:
+                prod *= d[j]
         s = 0.0
         for m in range(k):
             if m == i:
                 continue
-            s += np.prod([at - nodes[j] for j in range(k) if j not in (i, m)])
-        dw[i] = s / denom
-    return dw
+            q = 1.0
+            for j in range(k):
+                if j != i and j != m:
+                    q *= d[j]
+            s += q
+        w.append(prod / denom)
+        dw.append(s / denom)
+    return w, dw
+
+
+def _lagrange_derivative_weights(nodes: np.ndarray, at: float) -> np.ndarray:
+    """Weights of ``p'(at)`` for the polynomial through ``nodes``."""
+    return np.asarray(_lagrange_value_and_derivative_weights(
+        [float(v) for v in nodes], float(at))[1])
