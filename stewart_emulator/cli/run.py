@@ -76,7 +76,8 @@ def starved(res, rate_hz: float) -> str:
     its output (setpoints late), or a recorded stream has gaps or lost messages."""
     from stewart_emulator.io.bag import read_topic
 
-    trips = int(res.emulator_stats.get("watchdog_trips", 0) or 0)
+    during = res.diagnostics.get("emulator_at_finish", res.emulator_stats)
+    trips = int(during.get("watchdog_trips", 0) or 0)
     if trips:
         return f"the emulator's watchdog faded the output {trips} time(s) (setpoints late)"
     for topic in ("/stewart/setpoint", "/stewart/platform/pose"):

@@ -72,6 +72,9 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
             now = time.monotonic()
             if cmd.finished and t_end is None:
                 t_end = now + sc.tail_s
+                # what the emulator went through while the signal ran (the tail's silence
+                # after the last setpoint trips its watchdog by design)
+                at_finish = dict(emu._diag_values())
             if t_end is not None and now >= t_end:
                 break
             if progress is not None and now - last_progress > 1.0:
@@ -80,7 +83,8 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
         wall = time.monotonic() - t_start
         stats = dict(emu._diag_values())
         rec.close()
-        return RunResult(bag, dict(rec.received), wall, stats)
+        return RunResult(bag, dict(rec.received), wall, stats,
+                         {"emulator_at_finish": at_finish if t_end is not None else stats})
 
 
 def _wait_for_recorder(ex, rec: RecorderNode, timeout_s: float) -> None:
