@@ -207,8 +207,14 @@ class Block:
     # -- what the diagnosis knows -----------------------------------------------------------
     @classmethod
     def diagnosis_variants(cls, ctx: DiagnosisContext) -> list[dict[str, float]]:
-        """Parameters held fixed, one mapping per candidate offered (e.g. a filter order)."""
-        return [{}]
+        """Parameters held fixed, one mapping per candidate offered: every value of each
+        integer parameter (a filter's order 1 and 2)."""
+        variants: list[dict[str, float]] = [{}]
+        for name, spec in cls.PARAMS.items():
+            if spec.integer:
+                values = range(int(spec.lo), int(spec.hi) + 1)
+                variants = [{**v, name: k} for v in variants for k in values]
+        return variants
 
     @classmethod
     def diagnosis_starts(cls, ctx: DiagnosisContext) -> dict[str, tuple[float, ...]]:

@@ -189,8 +189,3 @@ def _lagrange_value_and_derivative_weights(nodes: list, at: float) -> tuple[list
         dw.append(s / denom)
     return w, dw
 
-
-def _lagrange_derivative_weights(nodes: np.ndarray, at: float) -> np.ndarray:
-    """Weights of ``p'(at)`` for the polynomial through ``nodes``."""
-    return np.asarray(_lagrange_value_and_derivative_weights(
-        [float(v) for v in nodes], float(at))[1])

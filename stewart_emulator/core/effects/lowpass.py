@@ -26,10 +26,6 @@ class Lowpass(LinearBlock):
     offer = "linear"
     CORNERS = ("fc_hz",)
 
-    @classmethod
-    def diagnosis_variants(cls, ctx):
-        return [{"order": 1}, {"order": 2}]
-
     def evidence(self, ctx):
         return (f"extra roll-off and phase lag rising towards {self.fc_hz:.2f} Hz: an "
                 f"unmodelled low-pass")

@@ -26,10 +26,6 @@ class Washout(LinearBlock):
     offer = "linear"
     CORNERS = ("fc_hz",)
 
-    @classmethod
-    def diagnosis_variants(cls, ctx):
-        return [{"order": 1}, {"order": 2}]
-
     def evidence(self, ctx):
         return (f"low lines attenuated with phase lead, fading above {self.fc_hz:.3f} Hz: "
                 f"a washout high-pass")
