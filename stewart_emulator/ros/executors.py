@@ -27,11 +27,20 @@ that one poll takes together.  Under rclpy's own executors such a subscription i
 ordinary one: its callback receives each message as it comes, so a node works either way.
 
 ``STEWART_EXECUTOR=single`` or ``events`` selects one of rclpy's instead (for comparison).
+
+The lean executor reaches into rclpy: its C wait set and entity handles, the ``Executor``
+base class's private attributes, a subscription's callback type, a waitable's futures
+(:data:`LEAN_REQUIREMENTS`).  :func:`make_executor` checks them once per process
+(:func:`lean_executor_problems`: attributes, then one wait on a wait set of the first
+context); on an rclpy that lacks one it logs one warning naming the first problem and
+returns rclpy's ``SingleThreadedExecutor`` instead, so the nodes still run, at rclpy's cost
+(``constraints.txt`` holds the versions the suite passed with).
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import threading
 import time
@@ -42,9 +51,17 @@ from typing import Any, Callable, Iterator
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import (
-    Executor, ExternalShutdownException, SingleThreadedExecutor, TimeoutObject)
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+
+try:  # rclpy internals: where they are gone, make_executor falls back (module docstring)
+    from rclpy.executors import TimeoutObject
+except ImportError:  # pragma: no cover
+    class TimeoutObject:  # type: ignore[no-redef]  # nothing passes one then
+        timeout = None
+try:
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+except ImportError:  # pragma: no cover
+    _rclpy = None
 
 #: Executors that :func:`make_executor` can build, by ``STEWART_EXECUTOR`` value.
 EXECUTOR_KINDS = ("lean", "single", "events")
@@ -438,6 +455,148 @@ def configure_middleware() -> None:
         os.environ.setdefault(key, value)
 
 
+#: What :class:`LeanExecutor` uses of rclpy beyond its public API, as ``(where, names)``:
+#: ``where`` a dotted path (a module, then attributes), ``names`` attributes it must have.
+#: An attribute counts as there when the class has it or one of its functions (``__init__``,
+#: a property) names it, as for those set on the instance.  :func:`lean_executor_problems`
+#: walks this list (a test adds a name that is not there, to see the fallback).
+_IMPL = "rclpy.impl.implementation_singleton.rclpy_implementation"
+LEAN_REQUIREMENTS: list[tuple[str, tuple[str, ...]]] = [
+    (_IMPL, ("WaitSet", "Timer", "Subscription", "Service", "Client", "GuardCondition")),
+    (f"{_IMPL}.WaitSet", ("clear_entities", "add_subscription", "add_timer", "add_service",
+                          "add_client", "add_guard_condition", "wait",
+                          "get_ready_entities")),
+    (f"{_IMPL}.Timer", ("is_timer_ready", "call_timer", "pointer")),
+    (f"{_IMPL}.Subscription", ("take_message", "pointer")),
+    (f"{_IMPL}.Service", ("service_take_request", "pointer")),
+    (f"{_IMPL}.Client", ("take_response", "pointer")),
+    (f"{_IMPL}.GuardCondition", ("pointer",)),
+    ("rclpy.executors.Executor", ("_guard", "_sigint_gc", "_tasks", "_tasks_lock",
+                                  "_is_shutdown", "_context", "wake", "get_nodes",
+                                  "create_task")),
+    ("rclpy.subscription.Subscription", ("_callback_type", "CallbackType", "msg_type", "raw",
+                                         "callback", "callback_group", "handle")),
+    ("rclpy.subscription.Subscription.CallbackType", ("MessageOnly",)),
+    ("rclpy.timer.Timer", ("handle", "callback")),
+    ("rclpy.service.Service", ("handle", "srv_type", "callback", "send_response")),
+    ("rclpy.client.Client", ("handle", "srv_type", "get_pending_request")),
+    ("rclpy.guard_condition.GuardCondition", ("handle", "callback")),
+    ("rclpy.waitable.Waitable", ("_futures", "get_num_entities", "add_to_wait_set",
+                                 "is_ready", "take_data", "execute")),
+    ("rclpy.waitable.NumberOfEntities", ("num_subscriptions", "num_guard_conditions",
+                                         "num_timers", "num_clients", "num_services",
+                                         "num_events")),
+    ("rclpy.task.Future", ("_set_executor",)),
+    ("rclpy.task.Task", ("executing",)),
+    ("rclpy.context.Context", ("handle", "ok")),
+    ("rclpy.node.Node", ("subscriptions", "timers", "services", "clients", "guards",
+                         "waitables")),
+]
+
+_log = logging.getLogger(__name__)
+_lean_lock = threading.Lock()
+#: What the first :func:`make_executor` of kind ``lean`` found (None: not checked yet).
+_lean_checked: list[str] | None = None
+
+
+def _resolve(path: str) -> Any:
+    """The object at a dotted ``path``: the longest importable module, then attributes."""
+    import importlib
+
+    parts = path.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for part in parts[i:]:
+            obj = getattr(obj, part)
+        return obj
+    raise ImportError(path)
+
+
+def _codes(code) -> Iterator:
+    yield code
+    for const in code.co_consts:
+        if hasattr(const, "co_names"):
+            yield from _codes(const)
+
+
+def _has(obj: Any, name: str) -> bool:
+    """``obj`` has ``name``, or (a class) one of its functions or properties names it."""
+    if hasattr(obj, name):
+        return True
+    for klass in getattr(obj, "__mro__", ())[:-1]:  # object names nothing of ours
+        for value in vars(klass).values():
+            funcs = (value.fget, value.fset) if isinstance(value, property) else \
+                (getattr(value, "__func__", value),)
+            for func in funcs:
+                code = getattr(func, "__code__", None)
+                if code is not None and any(name in c.co_names for c in _codes(code)):
+                    return True
+    return False
+
+
+def _probe_wait_set(context) -> list[str]:
+    """On ``context`` (initialised): a wait set with one triggered guard condition, waited
+    with timeout 0, must name its pointer among the ready ones, as :class:`LeanExecutor`
+    reads them."""
+    from rclpy.guard_condition import GuardCondition
+
+    try:
+        gc = GuardCondition(None, None, context=context)
+    except Exception as exc:  # noqa: BLE001  (whatever rclpy raises: reported)
+        return [f"a guard condition on the context failed: {type(exc).__name__}: {exc}"]
+    try:
+        ws = _rclpy.WaitSet(0, 1, 0, 0, 0, 0, context.handle)
+        gc.trigger()
+        ws.clear_entities()
+        ws.add_guard_condition(gc.handle)
+        ws.wait(0)
+        for kind in ("timer", "subscription", "service", "client"):
+            ws.get_ready_entities(kind)
+        if gc.handle.pointer not in ws.get_ready_entities("guard_condition"):
+            return ["a triggered guard condition is not among the wait set's ready entities"]
+    except Exception as exc:  # noqa: BLE001
+        return [f"the wait-set probe failed: {type(exc).__name__}: {exc}"]
+    finally:
+        gc.destroy()
+    return []
+
+
+def lean_executor_problems(context=None) -> list[str]:
+    """What :class:`LeanExecutor` needs of rclpy's internals and this rclpy lacks (empty: all
+    there): the attributes of :data:`LEAN_REQUIREMENTS`, then, given an initialised
+    ``context``, one wait on a wait set of its own (:func:`_probe_wait_set`)."""
+    problems = []
+    for where, names in LEAN_REQUIREMENTS:
+        try:
+            obj = _resolve(where)
+        except (ImportError, AttributeError):
+            problems.append(f"{where} is missing")
+            continue
+        problems += [f"{where}.{name} is missing" for name in names if not _has(obj, name)]
+    if not problems and context is not None and context.ok():
+        problems += _probe_wait_set(context)
+    return problems
+
+
+def _lean_usable(context) -> bool:
+    """:func:`lean_executor_problems` once per process (on the first context); the first
+    time it finds any, one warning."""
+    global _lean_checked
+    with _lean_lock:
+        if _lean_checked is None:
+            _lean_checked = lean_executor_problems(context)
+            if _lean_checked:
+                _log.warning(
+                    "stewart_emulator: the lean executor cannot run on this rclpy (%s%s): "
+                    "falling back to rclpy's SingleThreadedExecutor",
+                    _lean_checked[0], f"; {len(_lean_checked) - 1} more problem(s)"
+                    if len(_lean_checked) > 1 else "")
+        return not _lean_checked
+
+
 def executor_kind() -> str:
     """The executor named by ``STEWART_EXECUTOR`` (default ``lean``)."""
     kind = os.environ.get("STEWART_EXECUTOR", "lean")
@@ -446,13 +605,15 @@ def executor_kind() -> str:
 
 def make_executor(context, kind: str | None = None) -> Executor:
     """An executor on ``context``: :class:`LeanExecutor` unless ``kind`` (or
-    ``STEWART_EXECUTOR``) names one of rclpy's (``single``, ``events``)."""
+    ``STEWART_EXECUTOR``) names one of rclpy's (``single``, ``events``), or this rclpy lacks
+    what the lean one uses (:func:`lean_executor_problems`, checked once per process): then
+    rclpy's ``SingleThreadedExecutor``, after one warning."""
     kind = kind or executor_kind()
     if kind == "events":
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor(context=context)
-    if kind == "single":
+    if kind == "single" or not _lean_usable(context):
         return SingleThreadedExecutor(context=context)
     return LeanExecutor(context=context)
 
