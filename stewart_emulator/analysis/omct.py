@@ -28,6 +28,7 @@ Compute and plot are separate: :func:`reduce_run` -> :class:`OmctResult`; ``.plo
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from statistics import NormalDist
 from dataclasses import dataclass, field
@@ -355,6 +356,19 @@ class OmctLine:
         return abs(self.predicted) >= PASS_GAIN
 
     @property
+    def gain_db(self) -> float:
+        return 20 * math.log10(max(self.gain, 1e-300))
+
+    @property
+    def phase_deg(self) -> float:
+        """The measured phase (deg)."""
+        return math.degrees(float(np.angle(self.measured)))
+
+    @property
+    def predicted_phase_deg(self) -> float:
+        return math.degrees(float(np.angle(self.predicted)))
+
+    @property
     def d_gain_db(self) -> float:
         return 20 * math.log10(max(self.gain, 1e-300) / max(abs(self.predicted), 1e-300))
 
@@ -391,29 +405,172 @@ class OmctLine:
         return (abs(self.d_gain_db) <= TOL_DB + self._gain_half_width_db(z)
                 and abs(self.d_phase_deg) <= TOL_DEG + self._phase_half_width_deg(z))
 
+    def to_dict(self, bounds: "BoundCheck | None" = None) -> dict:
+        out = {"omega_rad_s": self.omega_rad_s, "amplitude": self.amplitude,
+               "gain": self.gain, "gain_ci95": list(self.gain_ci95),
+               "phase_deg": self.phase_deg,
+               "phase_half_width_deg": self.phase_half_width_deg,
+               "predicted_gain": abs(self.predicted),
+               "predicted_phase_deg": self.predicted_phase_deg,
+               "d_gain_db": self.d_gain_db, "d_phase_deg": self.d_phase_deg,
+               "passes": self.passes, "agrees": self.agrees, "n_samples": self.n_samples}
+        if bounds is not None:
+            out["boundaries"] = bounds.to_dict()
+        return out
+
+
+# --- boundaries --------------------------------------------------------------------------------
+
+#: The keys of a test's boundaries (``docs/cueing.md``): frequencies, gain in dB, phase in deg.
+BOUND_KEYS = ("omega_rad_s", "gain_lo_db", "gain_hi_db", "phase_lo_deg", "phase_hi_deg")
+#: A line this close (as a factor) outside a boundary's first or last frequency is still
+#: covered by it, at that end's value (a file written to 3 digits: 15.8 for 15.85 rad/s).
+BOUND_OMEGA_SLACK = 1.01
+#: The verdict names this many lines outside the boundaries (the report and JSON: every one).
+BOUND_LISTED = 6
+
+
+def load_boundaries(path) -> dict:
+    """A user's boundary file (format in ``docs/cueing.md``) as ``{"name", "source",
+    "tests": {test name: {key: array}}}``; test names or numbers as :func:`test_by_name`
+    takes them; raises ConfigError (one line) on anything it cannot judge by."""
+    from pathlib import Path
+
+    import yaml
+
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read boundaries {p}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"boundaries {p} are not valid YAML: {exc}".splitlines()[0]) from None
+    tests = (data or {}).get("tests") if isinstance(data, Mapping) else None
+    if not isinstance(tests, Mapping) or not tests:
+        raise ConfigError(f"{p}: boundaries need a 'tests' mapping")
+    out: dict = {}
+    for name, spec in tests.items():
+        try:
+            t = test_by_name(str(name))
+        except ConfigError as exc:
+            raise ConfigError(f"{p}: {exc}") from None
+        if not isinstance(spec, Mapping) or "omega_rad_s" not in spec:
+            raise ConfigError(f"{p}: test {name!r} needs omega_rad_s and the bounds")
+        unknown = sorted(set(map(str, spec)) - set(BOUND_KEYS))
+        if unknown:
+            raise ConfigError(f"{p}: test {name!r}: unknown key {unknown[0]!r}; known: "
+                              + ", ".join(BOUND_KEYS))
+        try:
+            arr = {k: np.asarray(spec[k], float) for k in BOUND_KEYS if k in spec}
+        except (TypeError, ValueError):
+            raise ConfigError(f"{p}: test {name!r}: the bounds must be lists of numbers"
+                              ) from None
+        w = arr["omega_rad_s"]
+        if w.ndim != 1 or w.shape[0] < 1 or not np.all(w > 0) or np.any(np.diff(w) <= 0):
+            raise ConfigError(f"{p}: test {name!r}: omega_rad_s must be a list of "
+                              "increasing positive frequencies")
+        if len(arr) < 2:
+            raise ConfigError(f"{p}: test {name!r}: no bound (give gain_lo_db, gain_hi_db, "
+                              "phase_lo_deg or phase_hi_deg)")
+        if any(v.shape != w.shape for v in arr.values()):
+            raise ConfigError(f"{p}: test {name!r}: every bound needs {w.shape[0]} values")
+        if any(np.isnan(v).any() for v in arr.values()):
+            raise ConfigError(f"{p}: test {name!r}: a bound is not a number")
+        for lo, hi in (("gain_lo_db", "gain_hi_db"), ("phase_lo_deg", "phase_hi_deg")):
+            if lo in arr and hi in arr and np.any(arr[lo] > arr[hi]):
+                raise ConfigError(f"{p}: test {name!r}: {lo} above {hi}")
+        if t.name in out:
+            raise ConfigError(f"{p}: test {t.name!r} given twice")
+        out[t.name] = arr
+    return {"name": str(data.get("name", p.stem)), "source": str(data.get("source", "")),
+            "tests": out}
+
+
+@dataclass(frozen=True)
+class BoundCheck:
+    """One line against its test's boundaries at its frequency: the measured gain (dB) and
+    phase (deg) and the bounds there (None: the file gives none).  A margin is how far inside
+    the nearer bound the point lies: positive inside, negative outside by that much."""
+
+    gain_db: float
+    phase_deg: float
+    gain_lo_db: float | None = None
+    gain_hi_db: float | None = None
+    phase_lo_deg: float | None = None
+    phase_hi_deg: float | None = None
+
+    @staticmethod
+    def _margin(v: float, lo: float | None, hi: float | None) -> tuple[float | None, str]:
+        m = [(v - lo, "lower") if lo is not None else None,
+             (hi - v, "upper") if hi is not None else None]
+        m = [x for x in m if x is not None]
+        return min(m) if m else (None, "")
+
+    @property
+    def gain_margin_db(self) -> float | None:
+        return self._margin(self.gain_db, self.gain_lo_db, self.gain_hi_db)[0]
+
+    @property
+    def phase_margin_deg(self) -> float | None:
+        return self._margin(self.phase_deg, self.phase_lo_deg, self.phase_hi_deg)[0]
+
+    @property
+    def inside(self) -> bool:
+        return all(m is None or m >= 0 for m in (self.gain_margin_db, self.phase_margin_deg))
+
+    def describe(self) -> str:
+        """What is outside, and by how much (empty when inside)."""
+        out = []
+        for what, unit, v, lo, hi in (
+                ("gain", "dB", self.gain_db, self.gain_lo_db, self.gain_hi_db),
+                ("phase", "deg", self.phase_deg, self.phase_lo_deg, self.phase_hi_deg)):
+            m, side = self._margin(v, lo, hi)
+            if m is not None and m < 0:
+                b = lo if side == "lower" else hi
+                out.append(f"{what} {v:+.2f} {unit}, {-m:.2f} {unit} "
+                           f"{'below' if side == 'lower' else 'above'} its {side} bound "
+                           f"{b:+.2f}")
+        return "; ".join(out)
+
     def to_dict(self) -> dict:
-        return {"omega_rad_s": self.omega_rad_s, "amplitude": self.amplitude,
-                "gain": self.gain, "gain_ci95": list(self.gain_ci95),
-                "phase_deg": math.degrees(float(np.angle(self.measured))),
-                "phase_half_width_deg": self.phase_half_width_deg,
-                "predicted_gain": abs(self.predicted),
-                "predicted_phase_deg": math.degrees(float(np.angle(self.predicted))),
-                "d_gain_db": self.d_gain_db, "d_phase_deg": self.d_phase_deg,
-                "passes": self.passes, "agrees": self.agrees, "n_samples": self.n_samples}
+        return {"inside": self.inside, "gain_margin_db": self.gain_margin_db,
+                "phase_margin_deg": self.phase_margin_deg,
+                "gain_bounds_db": [self.gain_lo_db, self.gain_hi_db],
+                "phase_bounds_deg": [self.phase_lo_deg, self.phase_hi_deg],
+                "outside": self.describe() or None}
+
+
+def check_bounds(line: OmctLine, bounds: Mapping | None) -> BoundCheck | None:
+    """``line`` against one test's boundaries (a ``tests`` entry of :func:`load_boundaries`),
+    interpolated in log omega; None when they do not cover its frequency."""
+    if not bounds:
+        return None
+    w = np.asarray(bounds["omega_rad_s"], float)
+    x = line.omega_rad_s
+    if not (w[0] / BOUND_OMEGA_SLACK <= x <= w[-1] * BOUND_OMEGA_SLACK):
+        return None
+    at = {k: float(np.interp(math.log(x), np.log(w), np.asarray(bounds[k], float)))
+          for k in BOUND_KEYS[1:] if k in bounds}
+    return BoundCheck(line.gain_db, line.phase_deg, **at)
 
 
 @dataclass(frozen=True)
 class OmctResult:
-    """Lines per test (by test name), the chain, and what the nodes counted."""
+    """Lines per test (by test name), the chain, what the nodes counted, and the user's
+    boundaries when given (:func:`load_boundaries`; :meth:`with_boundaries`)."""
 
     lines: dict
     chain: CueingChain
     counters: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    boundaries: Mapping | None = None
 
     def test(self, name: str) -> tuple[OmctTest, list[OmctLine]]:
         t = test_by_name(name)
         return t, self.lines[t.name]
+
+    def with_boundaries(self, boundaries: Mapping | None) -> "OmctResult":
+        return dataclasses.replace(self, boundaries=boundaries)
 
     @property
     def n_passed(self) -> int:
@@ -438,8 +595,66 @@ class OmctResult:
         them, which alone does not fail it."""
         return self.agree(FAMILY_ALPHA)
 
-    def verdict(self, alpha: float = FAMILY_ALPHA) -> str:
-        """The acceptance in one line: passed, or the lines that fail it."""
+    # -- boundaries ----------------------------------------------------------------------
+    def bound_checks(self, name: str) -> list[BoundCheck | None]:
+        """Per line of test ``name``: its :class:`BoundCheck`, None where not covered."""
+        t = test_by_name(name)
+        b = (self.boundaries or {}).get("tests", {}).get(t.name)
+        return [check_bounds(ln, b) for ln in self.lines[t.name]]
+
+    def bound_results(self) -> list[tuple[str, OmctLine, BoundCheck]]:
+        """Every covered line: ``(test name, line, check)``."""
+        return [(name, ln, c) for name in self.lines
+                for ln, c in zip(self.lines[name], self.bound_checks(name)) if c is not None]
+
+    def boundary_verdict(self) -> str | None:
+        """The boundaries in one phrase (None without boundaries)."""
+        if self.boundaries is None:
+            return None
+        res = self.bound_results()
+        head = f"boundaries {self.boundaries['name']!r}"
+        if not res:
+            return (f"{head} cover none of the measured lines (tests "
+                    + ", ".join(self.boundaries["tests"]) + ")")
+        out = [(n, ln, c) for n, ln, c in res if not c.inside]
+        if out:
+            more = len(out) - BOUND_LISTED
+            return (f"{head}: {len(out)} of the {len(res)} lines they cover outside: "
+                    + "; ".join(f"{n} at {ln.omega_rad_s:.3g} rad/s ({c.describe()})"
+                                for n, ln, c in out[:BOUND_LISTED])
+                    + (f"; and {more} more (the report and the JSON list each)"
+                       if more > 0 else ""))
+        gm = [(c.gain_margin_db, n, ln) for n, ln, c in res if c.gain_margin_db is not None]
+        pm = [(c.phase_margin_deg, n, ln) for n, ln, c in res if c.phase_margin_deg is not None]
+        close = [f"{what} {m:.2f} {unit} ({n} at {ln.omega_rad_s:.3g} rad/s)"
+                 for what, unit, ms in (("gain", "dB", gm), ("phase", "deg", pm)) if ms
+                 for m, n, ln in [min(ms, key=lambda x: x[0])]]
+        return (f"{head}: all {len(res)} lines they cover inside (least margin: "
+                + ", ".join(close) + ")")
+
+    def failures(self, alpha: float = FAMILY_ALPHA) -> list[str]:
+        """Why the OMCT fails: the acceptance, the boundaries; empty when it passes."""
+        out = [] if self.agree(alpha) else [self.acceptance_verdict(alpha)]
+        if self.boundaries is not None and not self.inside_boundaries:
+            out.append(self.boundary_verdict())
+        return out
+
+    @property
+    def inside_boundaries(self) -> bool | None:
+        """Every line the boundaries cover inside them, and one at least (None: none given)."""
+        if self.boundaries is None:
+            return None
+        res = self.bound_results()
+        return bool(res) and all(c.inside for _, _, c in res)
+
+    @property
+    def ok(self) -> bool:
+        """The OMCT passes: the acceptance holds and, when boundaries are given, every line
+        they cover lies inside them (and they cover one at least)."""
+        return not self.failures()
+
+    def acceptance_verdict(self, alpha: float = FAMILY_ALPHA) -> str:
+        """The acceptance in one phrase: passed, or the lines that fail it."""
         p = self.line_level(alpha)
         bad = [f"{name} at {ln.omega_rad_s:.3g} rad/s ({ln.d_gain_db:+.2f} dB, "
                f"{ln.d_phase_deg:+.1f} deg)" for name, lines in self.lines.items()
@@ -452,26 +667,54 @@ class OmctResult:
         return (f"acceptance FAILS: {len(bad)} of {self.n_passed} lines the chain passes "
                 f"disagree ({level}): " + "; ".join(bad))
 
+    def verdict(self, alpha: float = FAMILY_ALPHA) -> str:
+        """The OMCT in one line: passes or FAILS, with the acceptance and the boundaries."""
+        fail = self.failures(alpha)
+        if fail:
+            return "OMCT FAILS: " + " | ".join(fail)
+        b = self.boundary_verdict()
+        return ("OMCT passes: " + self.acceptance_verdict(alpha)
+                + (f" | {b}" if b else " (no boundaries given)"))
+
     def summary(self) -> list[dict]:
         out = []
         for t in TESTS:
             if t.name not in self.lines:
                 continue
             lines = self.lines[t.name]
-            out.append({"test": t.label, "kind": t.kind, "lines": len(lines),
-                        "passed by the chain": sum(ln.passes for ln in lines),
-                        "agree": sum(ln.agrees for ln in lines),
-                        "within 0.5 dB and 3 deg (point)": sum(
-                            ln.passes and ln.within_tolerance for ln in lines),
-                        "worst |d gain| dB (passed)": max(
-                            [abs(ln.d_gain_db) for ln in lines if ln.passes] or [0.0]),
-                        "worst |d phase| deg (passed)": max(
-                            [abs(ln.d_phase_deg) for ln in lines if ln.passes] or [0.0])})
+            row = {"test": t.label, "kind": t.kind, "lines": len(lines),
+                   "passed by the chain": sum(ln.passes for ln in lines),
+                   "agree": sum(ln.agrees for ln in lines),
+                   "within 0.5 dB and 3 deg (point)": sum(
+                       ln.passes and ln.within_tolerance for ln in lines),
+                   "worst |d gain| dB (passed)": max(
+                       [abs(ln.d_gain_db) for ln in lines if ln.passes] or [0.0]),
+                   "worst |d phase| deg (passed)": max(
+                       [abs(ln.d_phase_deg) for ln in lines if ln.passes] or [0.0])}
+            if self.boundaries is not None:
+                row.update(_bound_summary(self.bound_checks(t.name)))
+            out.append(row)
         return out
 
     def to_dict(self) -> dict:
-        return {"tests": {name: [ln.to_dict() for ln in lines]
+        b = None
+        if self.boundaries is not None:
+            res = self.bound_results()
+            b = {"name": self.boundaries["name"], "source": self.boundaries["source"],
+                 "lines_covered": len(res),
+                 "lines_outside": sum(not c.inside for _, _, c in res),
+                 "inside": self.inside_boundaries,
+                 "verdict": self.boundary_verdict(),
+                 "rule": "each line the file covers (its frequency within the test's "
+                         "omega_rad_s, bounds interpolated in log omega) is inside when its "
+                         "measured gain (dB) and phase (deg) lie within the bounds given; a "
+                         "margin is positive inside, negative outside by that much"}
+        return {"tests": {name: [ln.to_dict(c) if self.boundaries is not None
+                                 else ln.to_dict() for ln, c in zip(
+                                     lines, self.bound_checks(name))]
                           for name, lines in self.lines.items()},
+                "passes": self.ok, "verdict": self.verdict(),
+                "failures": self.failures(), "boundaries": b,
                 "all_agree": self.all_agree, "family_alpha": FAMILY_ALPHA,
                 "line_level": self.line_level(), "summary": self.summary(),
                 "counters": self.counters, "meta": self.meta,
@@ -494,6 +737,16 @@ class OmctResult:
         from stewart_emulator.analysis.omct_report import plot_nichols_direct
 
         return plot_nichols_direct(self, criterion, ax)
+
+
+def _bound_summary(checks: Sequence[BoundCheck | None]) -> dict:
+    cov = [c for c in checks if c is not None]
+    gm = [c.gain_margin_db for c in cov if c.gain_margin_db is not None]
+    pm = [c.phase_margin_deg for c in cov if c.phase_margin_deg is not None]
+    return {"inside boundaries": (f"{sum(c.inside for c in cov)} of {len(cov)}" if cov
+                                  else "not covered"),
+            "least gain margin (dB)": min(gm) if gm else None,
+            "least phase margin (deg)": min(pm) if pm else None}
 
 
 def reduce_run(vehicle: TimeSeries, cabin: TimeSeries, plan: OmctPlan, group: str,

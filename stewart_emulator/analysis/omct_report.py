@@ -5,13 +5,9 @@ intervals over the chain's predicted curve, and user-supplied boundaries when gi
 Nichols view of the direct tests over the criterion (``analysis/criterion.py``, drawn by
 ``analysis/report.py``'s :func:`~stewart_emulator.analysis.report.plot_nichols`).
 
-Boundaries (a file the user supplies; none ship with the package)::
-
-    name: my boundaries
-    source: where the numbers come from
-    tests:
-      pitch: {omega_rad_s: [...], gain_lo_db: [...], gain_hi_db: [...],
-              phase_lo_deg: [...], phase_hi_deg: [...]}
+Boundaries: a file the user supplies (none ship with the package), read by
+:func:`stewart_emulator.analysis.omct.load_boundaries`; format and a worked example in
+``docs/cueing.md``.  They decide with the acceptance (``OmctResult.verdict``).
 """
 
 from __future__ import annotations
@@ -21,59 +17,18 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-import yaml
-
 from stewart_emulator.analysis.criterion import Criterion, load_criterion
+from stewart_emulator.analysis.omct import (  # noqa: F401  (load_boundaries: its old home)
+    BOUND_KEYS, BoundCheck, check_bounds, load_boundaries)
 from stewart_emulator.analysis.report import html_table, plot_nichols, plt, write_html
 from stewart_emulator.analysis.types import DescribingFunction
-from stewart_emulator.errors import ConfigError
-
-BOUND_KEYS = ("omega_rad_s", "gain_lo_db", "gain_hi_db", "phase_lo_deg", "phase_hi_deg")
 
 
-def load_boundaries(path: str | Path) -> dict:
-    """A user's boundary file (module docstring); raises ConfigError."""
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read boundaries {p}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"boundaries {p} are not valid YAML: {exc}".splitlines()[0]) from None
-    tests = (data or {}).get("tests") if isinstance(data, Mapping) else None
-    if not isinstance(tests, Mapping) or not tests:
-        raise ConfigError(f"{p}: boundaries need a 'tests' mapping")
-    out = {}
-    for name, spec in tests.items():
-        if not isinstance(spec, Mapping) or "omega_rad_s" not in spec:
-            raise ConfigError(f"{p}: test {name!r} needs omega_rad_s and the bounds")
-        arr = {k: np.asarray(spec[k], float) for k in BOUND_KEYS if k in spec}
-        n = arr["omega_rad_s"].shape[0]
-        if any(v.shape != (n,) for v in arr.values()):
-            raise ConfigError(f"{p}: test {name!r}: every bound needs {n} values")
-        out[str(name)] = arr
-    return {"name": str(data.get("name", p.stem)), "source": str(data.get("source", "")),
-            "tests": out}
 
-
-def bounds_check(lines, bounds: Mapping) -> list[bool | None]:
-    """Per line: inside the boundaries (None where the file has no bound at that omega)."""
-    w = bounds["omega_rad_s"]
-    out = []
-    for ln in lines:
-        if not (w.min() <= ln.omega_rad_s <= w.max()):
-            out.append(None)
-            continue
-        ok = True
-        g = 20 * math.log10(max(ln.gain, 1e-300))
-        ph = math.degrees(float(np.angle(ln.measured)))
-        for key, val, sign in (("gain_lo_db", g, 1), ("gain_hi_db", g, -1),
-                               ("phase_lo_deg", ph, 1), ("phase_hi_deg", ph, -1)):
-            if key in bounds:
-                b = float(np.interp(np.log(ln.omega_rad_s), np.log(w), bounds[key]))
-                ok &= sign * (val - b) >= 0
-        out.append(bool(ok))
-    return out
+def bounds_check(lines, bounds: Mapping | None) -> list[bool | None]:
+    """Per line: inside the boundaries of its test (None where they do not cover it)."""
+    checks = [check_bounds(ln, bounds) for ln in lines]
+    return [None if c is None else c.inside for c in checks]
 
 
 def _unwrap_like(ph_deg: np.ndarray, ref_deg: np.ndarray) -> np.ndarray:
@@ -161,26 +116,33 @@ def plot_nichols_direct(result, criterion: Criterion | None = None, ax=None):
 
 
 def test_table(test, lines, bounds: Mapping | None = None) -> str:
-    inside = bounds_check(lines, bounds) if bounds else [None] * len(lines)
+    """One test's lines; ``bounds``: that test's entry of the boundaries, if any."""
+    checks = [check_bounds(ln, bounds) for ln in lines] if bounds else [None] * len(lines)
     rows = []
-    for ln, ok in zip(lines, inside):
+    for ln, c in zip(lines, checks):
         lo, hi = ln.gain_ci95
         row = {"ω (rad/s)": ln.omega_rad_s, "amplitude": ln.amplitude,
-               "gain (dB)": 20 * math.log10(max(ln.gain, 1e-300)),
+               "gain (dB)": ln.gain_db,
                # an interval reaching zero gain has no lower bound in dB
                "gain 95% (dB)": [20 * math.log10(lo) if lo > 0 else -math.inf,
                                  20 * math.log10(hi)],
-               "phase (deg)": math.degrees(float(np.angle(ln.measured))),
+               "phase (deg)": ln.phase_deg,
                "± 95% (deg)": ln.phase_half_width_deg,
                "predicted gain (dB)": 20 * math.log10(max(abs(ln.predicted), 1e-300)),
-               "predicted phase (deg)": math.degrees(float(np.angle(ln.predicted))),
+               "predicted phase (deg)": ln.predicted_phase_deg,
                "Δ gain (dB)": ln.d_gain_db, "Δ phase (deg)": ln.d_phase_deg,
                "chain passes": "yes" if ln.passes else "no",
                "agrees": "yes" if ln.agrees else "NO"}
         if bounds:
-            row["inside boundaries"] = "-" if ok is None else ("yes" if ok else "NO")
+            row["inside boundaries"] = "-" if c is None else ("yes" if c.inside else "NO")
+            row["gain margin (dB)"] = _dash(c and c.gain_margin_db)
+            row["phase margin (deg)"] = _dash(c and c.phase_margin_deg)
         rows.append(row)
     return html_table(rows, f"Test {test.label} ({test.kind})")
+
+
+def _dash(v):
+    return "-" if v is None else v
 
 
 def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
@@ -189,9 +151,13 @@ def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
     """One self-contained HTML page: summary, per test a table and a Bode view, Nichols."""
     from stewart_emulator.analysis.omct import TESTS
 
+    if boundaries is not None:
+        result = result.with_boundaries(boundaries)
+    boundaries = result.boundaries
     crit = load_criterion(criterion_path)
-    figs, tables = {}, [html_table(result.summary(), "Summary: lines within 0.5 dB and 3 deg "
-                                                     "(beyond their 95 % interval)")]
+    summary = [{k: _dash(v) for k, v in row.items()} for row in result.summary()]
+    figs, tables = {}, [html_table(summary, "Summary: lines within 0.5 dB and 3 deg "
+                                            "(beyond their 95 % interval)")]
     for t in TESTS:
         if t.name not in result.lines:
             continue

@@ -17,7 +17,14 @@ COMMAND = "omct"
 HELP = ("objective motion cueing test of the whole chain (washout, emulated platform, host, "
         "IMU): sinusoidal vehicle motion at the 12 OMCT frequencies through cueing_node and "
         "the pipeline, recorded, reduced to gain and phase with 95% intervals beside the "
-        "prediction, and reported")
+        "prediction, judged (the acceptance, and the boundaries when given) and reported")
+#: Exit code of an OMCT that ran and fails: its acceptance (a checked line disagrees with the
+#: prediction) or its boundaries (a line outside, or none covered).  0 passes, 2 bad input,
+#: 1 internal error (``cli/main.py``); 3 is ``run``'s unfit recording.
+EXIT_FAILS = 4
+EPILOG = ("exit codes: 0 the OMCT passes (the acceptance holds and, with --boundaries, every "
+          "line they cover is inside); 4 it fails (one line on stderr says why: the lines "
+          "that disagree or lie outside, by how much); 2 bad input; 1 internal error")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -45,8 +52,11 @@ def configure(p: argparse.ArgumentParser) -> None:
                    "(no bags; the report says so)")
     p.add_argument("--reduce", metavar="RUN_DIR", help="reduce and report a recorded run "
                    "instead of running one")
-    p.add_argument("--boundaries", metavar="FILE", help="OMCT boundaries per test (YAML; none "
-                   "ship with the package)")
+    p.epilog = EPILOG
+    p.add_argument("--boundaries", metavar="FILE", help="OMCT boundaries per test and frequency "
+                   "(YAML: gain in dB, phase unwrapped in deg; format in docs/cueing.md; none "
+                   "ship with the package): they decide the verdict and the exit code with "
+                   "the acceptance")
     p.add_argument("--criterion", metavar="FILE", help="Nichols criterion (default: the "
                    "shipped config/criteria/advani_hosman.yaml, an approximation)")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON ('-': stdout)")
@@ -104,17 +114,21 @@ def run(args: argparse.Namespace) -> int:
                 "recorded": "real nodes on DDS, MCAP bags " + ", ".join(
                     str(r.bag) for r in runs)})
         result = reduce_recording(out, args.tests)
-    report = write_report(result, out / "report", bounds, args.criterion)
+    result = result.with_boundaries(bounds)
+    report = write_report(result, out / "report", criterion_path=args.criterion)
     for row in result.summary():
+        inside = row.get("inside boundaries", "")
+        extra = ("" if bounds is None else f"; boundaries: {inside}"
+                 + ("" if inside == "not covered" else " inside"))
         print(f"test {row['test']:22s} {row['agree']:2d}/{row['lines']:2d} lines agree "
               f"({row['passed by the chain']} passed by the chain; worst "
               f"{row['worst |d gain| dB (passed)']:.2f} dB, "
-              f"{row['worst |d phase| deg (passed)']:.1f} deg)", file=sys.stderr)
+              f"{row['worst |d phase| deg (passed)']:.1f} deg{extra})", file=sys.stderr)
     print(result.verdict(), file=sys.stderr)
     if args.json:
         write_json(json.loads(json.dumps(result.to_dict(), default=float)), args.json)
     print(report)
-    return 0
+    return 0 if result.ok else EXIT_FAILS
 
 
 def _record(args, sc, washout, plan, out: Path):
