@@ -62,6 +62,9 @@ Z95 = 1.959963984540054
 #: disagreeing) at most this often; each of its N lines is checked at FAMILY_ALPHA / N
 #: (Bonferroni), as one line in 20 of a right chain falls outside its own 95 % intervals.
 FAMILY_ALPHA = 0.05
+#: Points per decade of omega on which the prediction's phase is unwrapped (a step of 1.2 %:
+#: fine for a delay's phase and for modes damped down to 0.01).
+PHASE_GRID_PER_DECADE = 200
 
 
 def disc_and_z(p: float) -> tuple[float, float]:
@@ -182,6 +185,20 @@ class CueingChain:
         if test.integrate:
             out = out / (1j * w)
         return out / inp
+
+    def phase_deg(self, test: OmctTest, omega_rad_s: np.ndarray) -> np.ndarray:
+        """The test's predicted phase (deg) at ``omega_rad_s``, unwrapped: continuous in
+        omega, on the principal branch at the lowest OMCT frequency (0.1 rad/s), so the same
+        frequency reads the same phase whichever frequencies a run holds."""
+        w = np.atleast_1d(np.asarray(omega_rad_s, dtype=float))
+        w0 = OMCT_OMEGA_RAD_S[0]
+        lo, hi = min(w0, float(w.min())), max(w0, float(w.max()))
+        n = int(math.ceil(PHASE_GRID_PER_DECADE * math.log10(hi / lo))) + 2
+        grid = np.unique(np.concatenate([np.geomspace(lo, hi, n), w, [w0]]))
+        ph = np.unwrap(np.angle(self.predict(test, grid)))
+        k0 = int(np.searchsorted(grid, w0))
+        ph += float(np.angle(self.predict(test, np.array([w0]))[0])) - ph[k0]
+        return np.degrees(ph[np.searchsorted(grid, w)])
 
 
 # --- the test signals --------------------------------------------------------------------------
@@ -322,7 +339,12 @@ def fit_line(t_s: np.ndarray, x: np.ndarray, omega: float, t0: float, t1: float
 
 @dataclass(frozen=True)
 class OmctLine:
-    """One test at one frequency: measured and predicted response with the 95 % intervals."""
+    """One test at one frequency: measured and predicted response with the 95 % intervals.
+
+    Phases are unwrapped: the prediction's continuous from the lowest OMCT frequency up
+    (``predicted_unwrapped_deg``, :meth:`CueingChain.phase_deg`; its principal value when not
+    given), the measured phase on the branch nearest it (the prediction's plus
+    :attr:`d_phase_deg`, which lies in (-180, 180] deg)."""
 
     omega_rad_s: float
     amplitude: float
@@ -330,6 +352,7 @@ class OmctLine:
     se: float
     predicted: complex
     n_samples: int
+    predicted_unwrapped_deg: float | None = None
 
     @property
     def gain(self) -> float:
@@ -361,11 +384,14 @@ class OmctLine:
 
     @property
     def phase_deg(self) -> float:
-        """The measured phase (deg)."""
-        return math.degrees(float(np.angle(self.measured)))
+        """The measured phase (deg), unwrapped (the class docstring)."""
+        return self.predicted_phase_deg + self.d_phase_deg
 
     @property
     def predicted_phase_deg(self) -> float:
+        """The predicted phase (deg), unwrapped (the class docstring)."""
+        if self.predicted_unwrapped_deg is not None:
+            return float(self.predicted_unwrapped_deg)
         return math.degrees(float(np.angle(self.predicted)))
 
     @property
@@ -760,14 +786,18 @@ def reduce_run(vehicle: TimeSeries, cabin: TimeSeries, plan: OmctPlan, group: st
     tests = [t for t in (tests or TESTS) if group_of(t) == group]
     out: dict = {t.name: [] for t in tests}
     tv, tc = vehicle.t_s - start_s, cabin.t_s - start_s
-    for i, (w, t0, t1) in enumerate(plan.windows(group)):
+    windows = plan.windows(group)
+    omegas = np.array([w for w, _, _ in windows])
+    phase = {t.name: chain.phase_deg(t, omegas) for t in tests}
+    for i, (w, t0, t1) in enumerate(windows):
         for t in tests:
             u, _, _ = fit_line(tv, vehicle.values[:, t.inp], w, t0, t1)
             y, se, n = fit_line(tc, cabin.values[:, t.out], w, t0, t1)
             scale = t.in_scale * u * ((1j * w) if t.integrate else 1.0)
             pred = complex(chain.predict(t, np.array([w]))[0])
             out[t.name].append(OmctLine(w, plan.amplitudes[group][t.drive][i], y / scale,
-                                        se / abs(scale), pred, n))
+                                        se / abs(scale), pred, n,
+                                        float(phase[t.name][i])))
     return out
 
 

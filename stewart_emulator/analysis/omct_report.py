@@ -1,6 +1,7 @@
 """Pictures and the HTML page of an OMCT (:mod:`stewart_emulator.analysis.omct`).
 
-Per test: gain (dB) and phase (deg) against omega (rad/s), the measured lines with their 95 %
+Per test: gain (dB) and phase (deg, unwrapped as :class:`~stewart_emulator.analysis.omct.OmctLine`
+says) against omega (rad/s), the measured lines with their 95 %
 intervals over the chain's predicted curve, and user-supplied boundaries when given; one
 Nichols view of the direct tests over the criterion (``analysis/criterion.py``, drawn by
 ``analysis/report.py``'s :func:`~stewart_emulator.analysis.report.plot_nichols`).
@@ -31,10 +32,6 @@ def bounds_check(lines, bounds: Mapping | None) -> list[bool | None]:
     return [None if c is None else c.inside for c in checks]
 
 
-def _unwrap_like(ph_deg: np.ndarray, ref_deg: np.ndarray) -> np.ndarray:
-    return ph_deg - 360.0 * np.round((ph_deg - ref_deg) / 360.0)
-
-
 def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None):
     """Bode view (omega in rad/s) of one test: measured lines, prediction, boundaries."""
     fig = fig or plt.figure(figsize=(8, 6))
@@ -42,7 +39,7 @@ def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None):
     w = np.array([ln.omega_rad_s for ln in lines])
     wd = np.logspace(math.log10(w.min() / 1.3), math.log10(w.max() * 1.3), 300)
     hp = chain.predict(test, wd)
-    ph_pred = np.degrees(np.unwrap(np.angle(hp)))
+    ph_pred = chain.phase_deg(test, wd)  # unwrapped as the lines' (OmctLine)
     ax_g.semilogx(wd, 20 * np.log10(np.abs(hp)), color="C1", lw=1.3, label="predicted chain")
     ax_p.semilogx(wd, ph_pred, color="C1", lw=1.3)
     g = np.array([ln.gain for ln in lines])
@@ -50,8 +47,7 @@ def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None):
     lo = np.array([ln.gain_ci95[0] for ln in lines])
     hi = np.array([ln.gain_ci95[1] for ln in lines])
     lo_db = np.maximum(20 * np.log10(np.maximum(lo, 1e-12)), g_db - 40)
-    ph = _unwrap_like(np.degrees(np.angle([ln.measured for ln in lines])),
-                      np.interp(np.log(w), np.log(wd), ph_pred))
+    ph = np.array([ln.phase_deg for ln in lines])
     hw = np.array([ln.phase_half_width_deg for ln in lines])
     passed = np.array([ln.passes for ln in lines])
     for mask, face, lab in ((passed, "C0", "measured (95 % bars)"),
@@ -87,7 +83,7 @@ def direct_dfs(result) -> list[DescribingFunction]:
     for t in (t for t in _tests() if t.kind == "direct" and t.name in result.lines):
         lines = result.lines[t.name]
         resp = np.array([ln.measured for ln in lines])
-        ph = np.degrees(np.unwrap(np.angle(resp)))
+        ph = np.array([ln.phase_deg for ln in lines])
         hw = np.array([ln.phase_half_width_deg for ln in lines])
         out.append(DescribingFunction(
             dof=t.name, freq_hz=np.array([ln.omega_rad_s for ln in lines]) / (2 * np.pi),

@@ -236,5 +236,7 @@ def test_the_documented_boundary_example_judges_the_demo_chain_inside(tmp_path, 
               "--boundaries", str(p), "--json", str(js)])
     doc = json.loads(js.read_text())
     assert rc == 0, doc["failures"]
-    assert doc["boundaries"]["lines_covered"] == 12 and doc["boundaries"]["inside"]
+    assert doc["boundaries"]["lines_covered"] == 17 and doc["boundaries"]["inside"]
+    t9 = [ln["boundaries"] for ln in doc["tests"]["surge SF -> pitch"] if ln["omega_rad_s"] > 6]
+    assert [b["phase_bounds_deg"][0] for b in t9] == pytest.approx([-227, -261, -305], abs=0.5)
     assert "not covered" in capsys.readouterr().err
