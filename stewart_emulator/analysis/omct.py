@@ -50,16 +50,17 @@ from stewart_emulator.errors import AnalysisError, ConfigError
 OMCT_OMEGA_RAD_S = tuple(float(0.1 * 10 ** (0.2 * k)) for k in range(12))
 #: IMU channels in the order of the DOF slots: f_x, f_y, f_z (m/s^2), p, q, r (rad/s).
 CHANNELS = ("f_x", "f_y", "f_z", "p", "q", "r")
-#: A line whose predicted gain is below this is one the chain does not pass: its check is
-#: the measured interval alone (its phase is not defined to 3 deg by any sensor).
-PASS_GAIN = 0.1
+#: A line is *checked* (by the acceptance) when its predicted gain is at least this (-20 dB);
+#: below it the cue is too small for its phase to be defined to 3 deg by any sensor.
+CHECK_GAIN = 0.1
+PASS_GAIN = CHECK_GAIN  # its old name
 #: Tolerances of the acceptance check (beyond the line's own 95 % interval).
 TOL_DB, TOL_DEG = 0.5, 3.0
 #: sqrt of the 95 % point of chi^2 with 2 degrees of freedom (a complex value's error disc).
 DISC95 = math.sqrt(-2.0 * math.log(0.05))
 Z95 = 1.959963984540054
-#: The acceptance's family-wise level: a right chain fails the whole OMCT (any line it passes
-#: disagreeing) at most this often; each of its N lines is checked at FAMILY_ALPHA / N
+#: The acceptance's family-wise level: a right chain fails the whole OMCT (any checked line
+#: disagreeing) at most this often; each of its N checked lines is judged at FAMILY_ALPHA / N
 #: (Bonferroni), as one line in 20 of a right chain falls outside its own 95 % intervals.
 FAMILY_ALPHA = 0.05
 #: Points per decade of omega on which the prediction's phase is unwrapped (a step of 1.2 %:
@@ -90,29 +91,42 @@ class OmctTest:
     kind: str = "direct"
     in_scale: float = 1.0
     integrate: bool = False
+    ratio: str = ""
 
     @property
     def label(self) -> str:
         return f"{self.number} {self.name}"
 
     @property
-    def unit(self) -> str:
-        return {0: "m/s² per m/s²", 1: "rad/s per rad/s"}[int(self.inp >= 3)] \
-            if not self.integrate and self.kind == "direct" else "per unit (1 = perfect cue)"
+    def amplitude_unit(self) -> str:
+        """What the drive's amplitude is (:class:`OmctPlan`): a rotation's attitude in rad, a
+        translation's specific force in m/s^2 -- whatever the test reads."""
+        if dof_index(self.drive) >= 3:
+            return f"rad, vehicle {self.drive} attitude"
+        return f"m/s², vehicle {self.drive} specific force"
 
 
 G = GRAVITY_M_S2
 TESTS: tuple[OmctTest, ...] = (
-    OmctTest(1, "pitch", "pitch", 4, 4),
-    OmctTest(2, "roll", "roll", 3, 3),
-    OmctTest(3, "yaw", "yaw", 5, 5),
-    OmctTest(4, "surge", "surge", 0, 0),
-    OmctTest(5, "sway", "sway", 1, 1),
-    OmctTest(6, "heave", "heave", 2, 2),
-    OmctTest(7, "pitch -> surge SF", "pitch", 0, 0, "cross"),
-    OmctTest(8, "roll -> sway SF", "roll", 1, 1, "cross"),
-    OmctTest(9, "surge SF -> pitch", "surge", 0, 4, "cross", -1.0 / G, True),
-    OmctTest(10, "sway SF -> roll", "sway", 1, 3, "cross", 1.0 / G, True),
+    OmctTest(1, "pitch", "pitch", 4, 4,
+             ratio="cabin pitch rate / vehicle pitch rate (rad/s per rad/s)"),
+    OmctTest(2, "roll", "roll", 3, 3,
+             ratio="cabin roll rate / vehicle roll rate (rad/s per rad/s)"),
+    OmctTest(3, "yaw", "yaw", 5, 5, ratio="cabin yaw rate / vehicle yaw rate (rad/s per rad/s)"),
+    OmctTest(4, "surge", "surge", 0, 0,
+             ratio="cabin f_x / vehicle f_x, specific force (m/s² per m/s²)"),
+    OmctTest(5, "sway", "sway", 1, 1,
+             ratio="cabin f_y / vehicle f_y, specific force (m/s² per m/s²)"),
+    OmctTest(6, "heave", "heave", 2, 2,
+             ratio="cabin f_z / vehicle f_z, specific force (m/s² per m/s²)"),
+    OmctTest(7, "pitch -> surge SF", "pitch", 0, 0, "cross",
+             ratio="cabin f_x / vehicle f_x = -g sin(pitch) (m/s² per m/s²)"),
+    OmctTest(8, "roll -> sway SF", "roll", 1, 1, "cross",
+             ratio="cabin f_y / vehicle f_y = g sin(roll) (m/s² per m/s²)"),
+    OmctTest(9, "surge SF -> pitch", "surge", 0, 4, "cross", -1.0 / G, True,
+             ratio="cabin pitch attitude / the vehicle's -f_x/g (rad per rad)"),
+    OmctTest(10, "sway SF -> roll", "sway", 1, 3, "cross", 1.0 / G, True,
+             ratio="cabin roll attitude / the vehicle's f_y/g (rad per rad)"),
 )
 #: Drives that run at once (one recording each).
 GROUPS: dict[str, tuple[str, ...]] = {"rotation": ("pitch", "roll", "yaw"),
@@ -374,9 +388,15 @@ class OmctLine:
         return 180.0 if r >= 1 else math.degrees(math.asin(r))
 
     @property
+    def checked(self) -> bool:
+        """The acceptance checks this line: its predicted gain is at least
+        :data:`CHECK_GAIN` (-20 dB).  Nothing about the cue's quality."""
+        return abs(self.predicted) >= CHECK_GAIN
+
+    @property
     def passes(self) -> bool:
-        """The chain passes this line (predicted gain at least :data:`PASS_GAIN`)."""
-        return abs(self.predicted) >= PASS_GAIN
+        """:attr:`checked`, by its old name (``bench/omct.py``)."""
+        return self.checked
 
     @property
     def gain_db(self) -> float:
@@ -417,9 +437,9 @@ class OmctLine:
 
     @property
     def agrees(self) -> bool:
-        """The prediction inside the measured 95 % error disc, or within the tolerances beyond
-        the line's 95 % intervals (what a line the chain does not pass can only meet by its
-        interval: there the disc is the check)."""
+        """:meth:`agrees_at` 95 %, the line on its own (``bench/omct.py``'s
+        ``lines_agree_95``).  The verdict, the report and the JSON judge a checked line at
+        the acceptance's level instead (:meth:`OmctResult.line_level`)."""
         return self.agrees_at(0.05)
 
     def agrees_at(self, p: float) -> bool:
@@ -431,15 +451,18 @@ class OmctLine:
         return (abs(self.d_gain_db) <= TOL_DB + self._gain_half_width_db(z)
                 and abs(self.d_phase_deg) <= TOL_DEG + self._phase_half_width_deg(z))
 
-    def to_dict(self, bounds: "BoundCheck | None" = None) -> dict:
+    def to_dict(self, bounds: "BoundCheck | None" = None, p: float = 0.05) -> dict:
+        """The line; ``agrees`` at level ``1 - p`` (None when not checked)."""
         out = {"omega_rad_s": self.omega_rad_s, "amplitude": self.amplitude,
-               "gain": self.gain, "gain_ci95": list(self.gain_ci95),
+               "gain": self.gain, "gain_db": self.gain_db, "gain_ci95": list(self.gain_ci95),
                "phase_deg": self.phase_deg,
                "phase_half_width_deg": self.phase_half_width_deg,
                "predicted_gain": abs(self.predicted),
                "predicted_phase_deg": self.predicted_phase_deg,
                "d_gain_db": self.d_gain_db, "d_phase_deg": self.d_phase_deg,
-               "passes": self.passes, "agrees": self.agrees, "n_samples": self.n_samples}
+               "checked": self.checked,
+               "agrees": self.agrees_at(p) if self.checked else None,
+               "n_samples": self.n_samples}
         if bounds is not None:
             out["boundaries"] = bounds.to_dict()
         return out
@@ -599,27 +622,37 @@ class OmctResult:
         return dataclasses.replace(self, boundaries=boundaries)
 
     @property
-    def n_passed(self) -> int:
-        """The lines the chain passes (those the acceptance checks)."""
-        return sum(ln.passes for lines in self.lines.values() for ln in lines)
+    def n_checked(self) -> int:
+        """The checked lines (predicted gain at least :data:`CHECK_GAIN`)."""
+        return sum(ln.checked for lines in self.lines.values() for ln in lines)
+
+    n_passed = n_checked  # its old name
 
     def line_level(self, alpha: float = FAMILY_ALPHA) -> float:
-        """The level each passed line is checked at: ``alpha`` over their number."""
-        return alpha / max(self.n_passed, 1)
+        """The level each checked line is judged at: ``alpha`` over their number."""
+        return alpha / max(self.n_checked, 1)
 
     def agree(self, alpha: float = FAMILY_ALPHA) -> bool:
-        """Every line the chain passes agrees at :meth:`line_level` (a right chain fails this
-        at most ``alpha`` of the time, however many lines: Bonferroni)."""
+        """Every checked line agrees at :meth:`line_level` (a right chain fails this at most
+        ``alpha`` of the time, however many lines: Bonferroni)."""
         p = self.line_level(alpha)
         return all(ln.agrees_at(p) for lines in self.lines.values() for ln in lines
-                   if ln.passes)
+                   if ln.checked)
 
     @property
     def all_agree(self) -> bool:
-        """The acceptance: :meth:`agree` at :data:`FAMILY_ALPHA`.  The lines' own checks
-        (``agrees``, the report's yes/NO) are at 95 %: a right chain misses one in 20 of
-        them, which alone does not fail it."""
+        """The acceptance: :meth:`agree` at :data:`FAMILY_ALPHA`."""
         return self.agree(FAMILY_ALPHA)
+
+    def criterion(self, alpha: float = FAMILY_ALPHA) -> str:
+        """The one agreement criterion (the acceptance's), in words with its numbers."""
+        p = self.line_level(alpha)
+        disc, z = disc_and_z(p)
+        return (f"a checked line (predicted gain at least {20 * math.log10(CHECK_GAIN):.0f} dB) "
+                f"agrees when the prediction lies inside its {disc:.2f}-sigma error disc or "
+                f"within {TOL_DB:g} dB and {TOL_DEG:g} deg beyond its gain and phase intervals "
+                f"at the same level ({z:.2f} sigma): each line at p = {100 * p:.2g} %, "
+                f"{100 * alpha:g} % over the {self.n_checked} checked lines (Bonferroni)")
 
     # -- boundaries ----------------------------------------------------------------------
     def bound_checks(self, name: str) -> list[BoundCheck | None]:
@@ -684,14 +717,14 @@ class OmctResult:
         p = self.line_level(alpha)
         bad = [f"{name} at {ln.omega_rad_s:.3g} rad/s ({ln.d_gain_db:+.2f} dB, "
                f"{ln.d_phase_deg:+.1f} deg)" for name, lines in self.lines.items()
-               for ln in lines if ln.passes and not ln.agrees_at(p)]
+               for ln in lines if ln.checked and not ln.agrees_at(p)]
         level = (f"family-wise {100 * alpha:g} %: each line at {100 * p:.2g} %, "
                  f"disc {disc_and_z(p)[0]:.2f} sigma")
         if not bad:
-            return (f"acceptance: the {self.n_passed} lines the chain passes agree with the "
+            return (f"acceptance: the {self.n_checked} checked lines agree with the "
                     f"prediction ({level})")
-        return (f"acceptance FAILS: {len(bad)} of {self.n_passed} lines the chain passes "
-                f"disagree ({level}): " + "; ".join(bad))
+        return (f"acceptance FAILS: {len(bad)} of {self.n_checked} checked lines "
+                f"disagree with the prediction ({level}): " + "; ".join(bad))
 
     def verdict(self, alpha: float = FAMILY_ALPHA) -> str:
         """The OMCT in one line: passes or FAILS, with the acceptance and the boundaries."""
@@ -703,20 +736,23 @@ class OmctResult:
                 + (f" | {b}" if b else " (no boundaries given)"))
 
     def summary(self) -> list[dict]:
+        """Per test: its lines, the checked ones, those of them that agree (by
+        :meth:`criterion`), the worst deviations of the checked ones (``None``: no line
+        checked) and, with boundaries, the lines inside and the least margins."""
+        p = self.line_level()
         out = []
         for t in TESTS:
             if t.name not in self.lines:
                 continue
             lines = self.lines[t.name]
+            checked = [ln for ln in lines if ln.checked]
             row = {"test": t.label, "kind": t.kind, "lines": len(lines),
-                   "passed by the chain": sum(ln.passes for ln in lines),
-                   "agree": sum(ln.agrees for ln in lines),
-                   "within 0.5 dB and 3 deg (point)": sum(
-                       ln.passes and ln.within_tolerance for ln in lines),
-                   "worst |d gain| dB (passed)": max(
-                       [abs(ln.d_gain_db) for ln in lines if ln.passes] or [0.0]),
-                   "worst |d phase| deg (passed)": max(
-                       [abs(ln.d_phase_deg) for ln in lines if ln.passes] or [0.0])}
+                   "checked lines": len(checked),
+                   "checked lines that agree": sum(ln.agrees_at(p) for ln in checked),
+                   "worst |Δ gain|, checked (dB)": max(
+                       [abs(ln.d_gain_db) for ln in checked], default=None),
+                   "worst |Δ phase|, checked (deg)": max(
+                       [abs(ln.d_phase_deg) for ln in checked], default=None)}
             if self.boundaries is not None:
                 row.update(_bound_summary(self.bound_checks(t.name)))
             out.append(row)
@@ -735,8 +771,8 @@ class OmctResult:
                          "omega_rad_s, bounds interpolated in log omega) is inside when its "
                          "measured gain (dB) and phase (deg) lie within the bounds given; a "
                          "margin is positive inside, negative outside by that much"}
-        return {"tests": {name: [ln.to_dict(c) if self.boundaries is not None
-                                 else ln.to_dict() for ln, c in zip(
+        p = self.line_level()
+        return {"tests": {name: [ln.to_dict(c, p) for ln, c in zip(
                                      lines, self.bound_checks(name))]
                           for name, lines in self.lines.items()},
                 "passes": self.ok, "verdict": self.verdict(),
@@ -744,13 +780,19 @@ class OmctResult:
                 "all_agree": self.all_agree, "family_alpha": FAMILY_ALPHA,
                 "line_level": self.line_level(), "summary": self.summary(),
                 "counters": self.counters, "meta": self.meta,
+                "n_checked": self.n_checked,
                 "tolerance": {"gain_db": TOL_DB, "phase_deg": TOL_DEG,
-                              "pass_gain": PASS_GAIN,
-                              "rule": "a line agrees when the prediction lies inside its "
-                                      "error disc or within 0.5 dB and 3 deg beyond its gain "
-                                      "and phase intervals; each line's 'agrees' at 95 %; "
-                                      "all_agree: every passed line at line_level = "
-                                      "family_alpha / passed lines (Bonferroni)"}}
+                              "check_gain": CHECK_GAIN,
+                              "rule": self.criterion() + "; all_agree: every checked line "
+                                      "agrees; per line 'agrees' by this rule (null: not "
+                                      "checked)"},
+                "units": {"omega_rad_s": "rad/s", "amplitude": "the drive's: rad of attitude "
+                          "(pitch, roll, yaw drives: tests 1-3, 7, 8) or m/s^2 of specific "
+                          "force (surge, sway, heave: 4-6, 9, 10)", "gain": "the test's "
+                          "ratio (summary 'ratio'), gain_db 20 log10 of it",
+                          "phase_deg": "deg, unwrapped (continuous from 0.1 rad/s up)",
+                          "margins": "dB and deg, positive inside"},
+                "ratios": {t.name: t.ratio for t in TESTS if t.name in self.lines}}
 
     # -- pictures (drawn by analysis/report helpers) ---------------------------------------
     def plot_test(self, name: str, boundaries: Mapping | None = None, fig=None):

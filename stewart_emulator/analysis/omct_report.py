@@ -49,9 +49,10 @@ def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None):
     lo_db = np.maximum(20 * np.log10(np.maximum(lo, 1e-12)), g_db - 40)
     ph = np.array([ln.phase_deg for ln in lines])
     hw = np.array([ln.phase_half_width_deg for ln in lines])
-    passed = np.array([ln.passes for ln in lines])
-    for mask, face, lab in ((passed, "C0", "measured (95 % bars)"),
-                            (~passed, "none", "measured, gain < -20 dB (chain does not pass)")):
+    checked = np.array([ln.checked for ln in lines])
+    for mask, face, lab in ((checked, "C0", "measured, checked (95 % bars)"),
+                            (~checked, "none", "measured, not checked (predicted gain "
+                                               "< -20 dB)")):
         if np.any(mask):
             ax_g.errorbar(w[mask], g_db[mask], yerr=[g_db[mask] - lo_db[mask],
                           20 * np.log10(hi[mask]) - g_db[mask]], fmt="o", color="C0",
@@ -60,19 +61,23 @@ def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None):
                           color="C0", mfc=face, ms=5, capsize=3)
     if boundaries and test.name in boundaries.get("tests", {}):
         b = boundaries["tests"][test.name]
-        if "gain_lo_db" in b and "gain_hi_db" in b:
-            ax_g.fill_between(b["omega_rad_s"], b["gain_lo_db"], b["gain_hi_db"],
-                              color="0.85", label=f"boundaries: {boundaries['name']}")
-        if "phase_lo_deg" in b and "phase_hi_deg" in b:
-            ax_p.fill_between(b["omega_rad_s"], b["phase_lo_deg"], b["phase_hi_deg"],
-                              color="0.85")
+        lab = f"boundaries: {boundaries['name']}"
+        for ax, lo_k, hi_k in ((ax_g, "gain_lo_db", "gain_hi_db"),
+                               (ax_p, "phase_lo_deg", "phase_hi_deg")):
+            if lo_k in b and hi_k in b:
+                ax.fill_between(b["omega_rad_s"], b[lo_k], b[hi_k], color="0.85", label=lab)
+            else:  # one bound alone: a line
+                for k in (lo_k, hi_k):
+                    if k in b:
+                        ax.semilogx(b["omega_rad_s"], b[k], color="0.5", ls="--", label=lab)
+            lab = None
     ax_g.set_ylabel("gain (dB)")
-    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_ylabel("phase (deg, unwrapped)")
     ax_p.set_xlabel("ω (rad/s)")
     for ax in (ax_g, ax_p):
         ax.grid(True, which="both", alpha=0.3)
     ax_g.legend(fontsize=8, loc="best")
-    fig.suptitle(f"OMCT test {test.label} ({test.kind}): {test.unit}", fontsize=10)
+    fig.suptitle(f"OMCT test {test.label}: {test.ratio}", fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -111,30 +116,42 @@ def plot_nichols_direct(result, criterion: Criterion | None = None, ax=None):
         df.dof for df in dfs]), checks
 
 
-def test_table(test, lines, bounds: Mapping | None = None) -> str:
-    """One test's lines; ``bounds``: that test's entry of the boundaries, if any."""
+def test_table(test, lines, bounds: Mapping | None = None, level: float | None = None,
+               criterion: str = "") -> str:
+    """One test's lines; ``bounds``: that test's entry of the boundaries, if any; ``level``:
+    the ``p`` a checked line agrees at (default: 5 % over the checked lines given), named
+    by ``criterion`` in the caption."""
+    from stewart_emulator.analysis.omct import FAMILY_ALPHA
+
+    if level is None:
+        level = FAMILY_ALPHA / max(sum(ln.checked for ln in lines), 1)
     checks = [check_bounds(ln, bounds) for ln in lines] if bounds else [None] * len(lines)
     rows = []
     for ln, c in zip(lines, checks):
         lo, hi = ln.gain_ci95
-        row = {"ω (rad/s)": ln.omega_rad_s, "amplitude": ln.amplitude,
+        row = {"ω (rad/s)": ln.omega_rad_s,
+               f"drive amplitude ({test.amplitude_unit})": ln.amplitude,
                "gain (dB)": ln.gain_db,
                # an interval reaching zero gain has no lower bound in dB
-               "gain 95% (dB)": [20 * math.log10(lo) if lo > 0 else -math.inf,
-                                 20 * math.log10(hi)],
+               "gain 95 % interval (dB)": [20 * math.log10(lo) if lo > 0 else -math.inf,
+                                           20 * math.log10(hi)],
                "phase (deg)": ln.phase_deg,
-               "± 95% (deg)": ln.phase_half_width_deg,
+               "phase 95 % half-width (deg)": ln.phase_half_width_deg,
                "predicted gain (dB)": 20 * math.log10(max(abs(ln.predicted), 1e-300)),
                "predicted phase (deg)": ln.predicted_phase_deg,
                "Δ gain (dB)": ln.d_gain_db, "Δ phase (deg)": ln.d_phase_deg,
-               "chain passes": "yes" if ln.passes else "no",
-               "agrees": "yes" if ln.agrees else "NO"}
+               "checked": "yes" if ln.checked else "no",
+               "agrees": ("yes" if ln.agrees_at(level) else "NO") if ln.checked else "-"}
         if bounds:
             row["inside boundaries"] = "-" if c is None else ("yes" if c.inside else "NO")
             row["gain margin (dB)"] = _dash(c and c.gain_margin_db)
             row["phase margin (deg)"] = _dash(c and c.phase_margin_deg)
         rows.append(row)
-    return html_table(rows, f"Test {test.label} ({test.kind})")
+    crit = criterion or (f"a checked line agrees at p = {100 * level:.2g} % (the "
+                         "acceptance's criterion, docs/cueing.md)")
+    return html_table(rows, f"Test {test.label} ({test.kind}). Gain: {test.ratio}, in dB; "
+                            f"phases unwrapped. Checked: predicted gain at least -20 dB. "
+                            f"Agrees: {crit}.")
 
 
 def _dash(v):
@@ -152,15 +169,20 @@ def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
     boundaries = result.boundaries
     crit = load_criterion(criterion_path)
     summary = [{k: _dash(v) for k, v in row.items()} for row in result.summary()]
-    figs, tables = {}, [html_table(summary, "Summary: lines within 0.5 dB and 3 deg "
-                                            "(beyond their 95 % interval)")]
+    crit_words = result.criterion()
+    cap = f"Summary. One criterion: {crit_words}."
+    if boundaries:
+        cap += (" Boundaries: a covered line is inside when its measured gain and phase lie "
+                "within every bound at its frequency; a margin is positive inside (dB, deg).")
+    figs, tables = {}, [html_table(summary, cap)]
     for t in TESTS:
         if t.name not in result.lines:
             continue
         figs[f"test_{t.number}_{t.name.replace(' ', '').replace('>', '')}"] = result.plot_test(
             t.name, boundaries)
         tables.append(test_table(t, result.lines[t.name],
-                                 (boundaries or {}).get("tests", {}).get(t.name)))
+                                 (boundaries or {}).get("tests", {}).get(t.name),
+                                 result.line_level(), "by the summary's criterion"))
     ax, checks = result.plot_nichols(crit)
     figs["nichols_direct_tests"] = ax.figure
     tables.append(html_table([{"test": c.dof, "criterion": crit.name,
@@ -168,7 +190,7 @@ def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
                                2 * math.pi * c.max_freq_inside_hz} for c in checks],
                              "Nichols view of the direct tests"))
     if result.counters:
-        tables.append(html_table([{"counter": k, "value": v}
+        tables.append(html_table([{"counter": k, "value (count; _s: seconds)": v}
                                   for k, v in sorted(result.counters.items())],
                                  "What the nodes counted during the run"))
     n = [result.verdict()] + [f"{k}: {v}" for k, v in result.meta.items()] + list(notes)

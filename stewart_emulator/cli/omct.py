@@ -120,10 +120,13 @@ def run(args: argparse.Namespace) -> int:
         inside = row.get("inside boundaries", "")
         extra = ("" if bounds is None else f"; boundaries: {inside}"
                  + ("" if inside == "not covered" else " inside"))
-        print(f"test {row['test']:22s} {row['agree']:2d}/{row['lines']:2d} lines agree "
-              f"({row['passed by the chain']} passed by the chain; worst "
-              f"{row['worst |d gain| dB (passed)']:.2f} dB, "
-              f"{row['worst |d phase| deg (passed)']:.1f} deg{extra})", file=sys.stderr)
+        n = row["checked lines"]
+        worst = ("" if not n else f"; worst {row['worst |Δ gain|, checked (dB)']:.2f} dB, "
+                 f"{row['worst |Δ phase|, checked (deg)']:.1f} deg")
+        agree = (f"{row['checked lines that agree']:2d} of {n:2d} checked lines agree" if n
+                 else "no line checked (predicted gain < -20 dB)")
+        print(f"test {row['test']:22s} {agree} ({row['lines']} lines{worst}{extra})",
+              file=sys.stderr)
     print(result.verdict(), file=sys.stderr)
     if args.json:
         write_json(json.loads(json.dumps(result.to_dict(), default=float)), args.json)

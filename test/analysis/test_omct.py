@@ -1,7 +1,7 @@
 """The OMCT: its reduction against known answers, the chain's prediction against the chain
 simulated, and the test on the real pipeline (real nodes, recorded MCAP bags) against the
-prediction -- within 0.5 dB and 3 deg, beyond each line's 95 % interval, wherever the chain
-passes the signal."""
+prediction -- within 0.5 dB and 3 deg, beyond each line's interval, on every checked line
+(predicted gain at least -20 dB)."""
 
 from __future__ import annotations
 
@@ -64,18 +64,18 @@ def test_levels():
 
 def test_line_checks():
     ok = OmctLine(1.0, 0.1, 1.05 * np.exp(0.04j), 1e-4, 1.0 + 0j, 500)
-    assert ok.passes and ok.agrees  # 0.42 dB, 2.3 deg
+    assert ok.checked and ok.agrees  # 0.42 dB, 2.3 deg
     off = OmctLine(1.0, 0.1, 1.08 + 0j, 1e-4, 1.0 + 0j, 500)
     assert not off.agrees  # 0.67 dB with a tight interval
     noisy = OmctLine(1.0, 0.1, 1.08 + 0j, 0.02, 1.0 + 0j, 500)
     assert noisy.agrees  # the same, with an interval that covers it
     small = OmctLine(1.0, 0.1, 0.02 + 0.01j, 0.01, 0.03 + 0j, 500)
-    assert not small.passes and small.agrees
+    assert not small.checked and small.agrees
 
 
 def test_acceptance_is_family_wise_and_still_finds_a_gain_error():
-    """A right chain under the sensor's white noise (the pipeline test's plan, 32 lines the
-    chain passes): the acceptance fails in at most its 5 % of realisations (binomial 3-sigma
+    """A right chain under the sensor's white noise (the pipeline test's plan, 32 checked
+    lines): the acceptance fails in at most its 5 % of realisations (binomial 3-sigma
     band over 100 draws), though lines miss their own 95 % check; the same chain
     with the cabin's lateral specific force 1 dB high fails it (on the direct sway lines)
     nearly every time."""
@@ -101,12 +101,12 @@ def test_acceptance_is_family_wise_and_still_finds_a_gain_error():
             res = OmctResult(lines, c)
             if scale == 1.0:
                 fails += not res.all_agree
-                checked = [ln for ls in lines.values() for ln in ls if ln.passes]
+                checked = [ln for ls in lines.values() for ln in ls if ln.checked]
                 line_misses += sum(not ln.agrees for ln in checked)
                 lines_checked += len(checked)
             else:
                 biased_fails += not res.all_agree and "sway at" in res.verdict()
-    assert res.n_passed == 32 and res.line_level() == pytest.approx(0.05 / 32)
+    assert res.n_checked == 32 and res.line_level() == pytest.approx(0.05 / 32)
     assert fails <= runs * 0.05 + 3 * math.sqrt(runs * 0.05 * 0.95)
     assert biased_fails >= 0.95 * runs  # its power: 4 sway lines, 3 about 2 sd beyond
     assert line_misses > 0 and lines_checked == 32 * runs
@@ -130,7 +130,7 @@ def test_prediction_equals_the_chain_simulated_at_every_omct_frequency():
     """All 10 tests at all 12 frequencies: the washout stepper, the platform and host models'
     batch simulation and the IMU's measurement equation (ideal sensor, no noise) reduced by
     the OMCT's own reduction agree with the closed-form chain within 0.15 dB and 1 deg
-    wherever the chain passes (the residue: the products of three simultaneous 0.1 rad
+    on every checked line (the residue: the products of three simultaneous 0.1 rad
     rotations, the slowest washout mode's transient after the
     quick timing's short settling, and the 100 Hz discretisation)."""
     c = chain("ideal")
@@ -141,7 +141,7 @@ def test_prediction_equals_the_chain_simulated_at_every_omct_frequency():
         for name, lines in reduce_run(veh, cab, plan, g, 0.0, c).items():
             assert len(lines) == 12
             for ln in lines:
-                if ln.passes:
+                if ln.checked:
                     worst_db = max(worst_db, abs(ln.d_gain_db))
                     worst_deg = max(worst_deg, abs(ln.d_phase_deg))
     assert worst_db < 0.15 and worst_deg < 1.0, (worst_db, worst_deg)
@@ -207,9 +207,9 @@ def test_omct_on_the_pipeline_equals_the_prediction(omct_run):
     p = res.line_level()  # the acceptance is family-wise (a right chain fails it < 5 %)
     bad = [(name, ln.omega_rad_s, round(ln.d_gain_db, 2), round(ln.d_phase_deg, 1))
            for name, lines in res.lines.items() for ln in lines
-           if ln.passes and not ln.agrees_at(p)]
+           if ln.checked and not ln.agrees_at(p)]
     assert not bad and res.all_agree, res.verdict()
-    passed = sum(ln.passes for lines in res.lines.values() for ln in lines)
+    passed = sum(ln.checked for lines in res.lines.values() for ln in lines)
     expected = sum(abs(res.chain.predict(t, np.array([w]))[0]) >= 0.1 for t in TESTS
                    for w in PIPE_OMEGAS)
     assert passed == expected >= 25
