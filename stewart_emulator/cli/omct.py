@@ -37,9 +37,14 @@ def configure(p: argparse.ArgumentParser) -> None:
                    "scenario's")
     p.add_argument("--out", default="out/omct", help="run directory (default: out/omct)")
     p.add_argument("--quick", action="store_true", help="fewer and shorter periods per "
-                   "frequency (default: the full test, about an hour in real time)")
+                   "frequency: the motion lasts 14.6 min over the 12 frequencies (29 min "
+                   "with --sequential), 42 s with --omega-min 3.9. Default: the full test, "
+                   "measured 29 min 39 s with the groups at once (its motion 29.3 min per "
+                   "group; 59 min with --sequential). The command prints its estimate at "
+                   "start")
     p.add_argument("--omega-min", type=float, default=0.0, metavar="W",
-                   help="leave out OMCT frequencies below W rad/s")
+                   help="leave out OMCT frequencies below W rad/s (--quick --omega-min 3.9: "
+                   "the four from 3.98 rad/s, the pipeline test's cut)")
     p.add_argument("--omega-max", type=float, default=1e9, metavar="W",
                    help="leave out OMCT frequencies above W rad/s")
     p.add_argument("--rate-hz", type=float, help="emulator, cueing, vehicle and IMU rate "
@@ -47,7 +52,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tests", nargs="+", metavar="TEST", help="tests to reduce (names or "
                    "numbers 1-10; default: all)")
     p.add_argument("--sequential", action="store_true", help="run the test groups one after "
-                   "the other (default: at once, each in its own namespace)")
+                   "the other, twice as long (default: at once, each in its own namespace)")
     p.add_argument("--dry-run", action="store_true", help="simulate the chain without ROS "
                    "(no bags; the report says so)")
     p.add_argument("--reduce", metavar="RUN_DIR", help="reduce and report a recorded run "
@@ -60,7 +65,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--criterion", metavar="FILE", help="Nichols criterion (default: the "
                    "shipped config/criteria/advani_hosman.yaml, an approximation)")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON ('-': stdout)")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID to use")
+    p.add_argument("--domain-id", metavar="ID", default=None, help="ROS domain id to run in, "
+                   "0..232 (Fast DDS refuses above 232; default: ROS_DOMAIN_ID, checked the "
+                   "same way)")
 
 
 def _scenario(args):
@@ -97,6 +104,12 @@ def run(args: argparse.Namespace) -> int:
     from stewart_emulator.core.cueing import load_washout
     from stewart_emulator.io.omct import reduce_recording, save_run
 
+    from stewart_emulator.ros.domain import check_domain_id, environment_domain_id
+
+    if args.domain_id is not None:
+        args.domain_id = check_domain_id(args.domain_id, "--domain-id")
+    elif not (args.dry_run or args.reduce):
+        environment_domain_id()  # what the run would take: refused now, not after discovery
     bounds = load_boundaries(args.boundaries) if args.boundaries else None
     out = Path(args.reduce or args.out)
     if args.dry_run:
