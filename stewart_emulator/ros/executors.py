@@ -97,14 +97,44 @@ def create_polled_subscription(node, msg_type, topic: str, qos, on_message: Call
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
 
+def create_identified_subscription(node, msg_type, topic: str, qos, on_message: Callable,
+                                   polled: bool = False, group=None):
+    """A raw subscription whose callback ``on_message(data: bytes, info: dict)`` gets the
+    publisher's GID as ``info["publisher_gid"]`` (16 bytes) with every message, taken through
+    rcl by :mod:`stewart_emulator.ros.identity` (rclpy's own take drops it).  ``polled``: its
+    node takes the messages with :func:`drain` (as :func:`create_polled_subscription`).
+
+    Under rclpy's own executors, or where :func:`~stewart_emulator.ros.identity.probe` finds
+    no way to read the GID, ``info`` has no ``publisher_gid``: the caller must then treat the
+    sender as unknown (``ros/commander.py`` does)."""
+    from stewart_emulator.ros.identity import probe
+
+    if polled:
+        sub = create_polled_subscription(node, msg_type, topic, qos, on_message, group)
+    else:
+        sub = node.create_subscription(msg_type, topic, on_message, qos, raw=True,
+                                       callback_group=group)
+    sub._stewart_take = probe()[0]  # None: the ordinary take, no GID
+    return sub
+
+
+def _take(sub, handle):
+    """The next message of ``sub`` as ``(data, info)`` (None: none), with the publisher's GID
+    for an identified subscription."""
+    take = getattr(sub, "_stewart_take", None)
+    if take is not None:
+        return take(handle)
+    with handle:
+        return handle.take_message(sub.msg_type, sub.raw)
+
+
 def drain(sub, limit: int = 100_000) -> int:
     """Take every message ``sub`` holds now (at most ``limit``) and hand each to its
     callback with its message info; returns how many.  A destroyed subscription holds none."""
     handle, cb, n = sub.handle, sub.callback, 0
     while n < limit:
         try:
-            with handle:
-                taken = handle.take_message(sub.msg_type, sub.raw)
+            taken = _take(sub, handle)
         except InvalidHandle:
             return n
         if taken is None:
@@ -319,8 +349,7 @@ class LeanExecutor(Executor):
         only_msg = sub._callback_type is sub.CallbackType.MessageOnly
         for _ in range(self.MAX_TAKE):
             try:
-                with handle:
-                    taken = handle.take_message(sub.msg_type, sub.raw)
+                taken = _take(sub, handle)
             except InvalidHandle:
                 return
             if taken is None:
