@@ -15,6 +15,14 @@ every tick's model output passes a :class:`Limiter` that keeps it inside the env
 of the emulated platform, its legs, the host's limits), unchanged while it is feasible; a
 :class:`Watchdog` fades the output to neutral when the setpoints stop and blends back when they
 return; a model change is cross-faded over ``model_ramp_s``.
+
+Operation (:mod:`stewart_emulator.core.safety.motion_base`, optional: :meth:`Emulator.
+attach_motion_base`): outside the *engaged* state the output is the motion base's own (settled,
+rising, parking, an emergency stop), the model is not stepped and setpoints are refused
+(``rejected_not_engaged``); the model restarts at rest at neutral when the rise ends.  A
+handover to another commander (:meth:`Emulator.hand_over`) cross-fades the model's *input*
+from the old commander's last setpoint to the new stream over ``model_ramp_s``, with the
+quintic weight of a model change.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ from stewart_emulator.core.effects.delay import lagrange_sample, lagrange_sample
 from stewart_emulator.core.model import Model, ModelStepper
 from stewart_emulator.core.safety import (
     Envelope, Limiter, SafetyConfig, SetpointGuard, Watchdog, smoothstep5)
+from stewart_emulator.core.safety.motion_base import MotionBase, MotionBaseConfig
 from stewart_emulator.errors import ConfigError, StewartError
 
 
@@ -239,7 +248,56 @@ class Emulator:
         self._ramp: _ModelRamp | None = None
         self._pending: Model | None = None
         self._now_s: float | None = None
+        #: the operator's states (None: always engaged, as an offline simulation is)
+        self.motion: MotionBase | None = None
+        #: a handover's input cross-fade: [input time it starts (None until the new
+        #: commander's first setpoint), the old input held, ramp (s)]
+        self._handover: list | None = None
         self.set_safety(safety or SafetyConfig())
+
+    def attach_motion_base(self, cfg: MotionBaseConfig = MotionBaseConfig()) -> MotionBase:
+        """Give the emulator a motion base's states (unconfigured, settled, at rest): the
+        output is the settled pose until it is configured and engaged."""
+        self.motion = MotionBase(self.safety.envelope.limits, self.dt_s, cfg)
+        self.limiter.reset(self.motion.settled)
+        self.guard.rejected.setdefault("not_engaged", 0)
+        return self.motion
+
+    def park(self) -> None:
+        """Park from engaging or engaged (raises ``Refused`` otherwise)."""
+        p, v, _ = self.limiter.state
+        self.motion.park(p, v)
+        self._handover = None
+
+    def estop(self, reason: str = "") -> bool:
+        """Emergency stop from any state (False: one is already under way or latched)."""
+        p, v, _ = self.limiter.state
+        self._handover = None
+        return self.motion.estop(p, v, reason)
+
+    def hand_over(self, now_s: float) -> None:
+        """Another commander from now on: the model's input holds the newest setpoint (the
+        old commander's) until the new commander's first one, then fades into the new stream
+        over ``model_ramp_s``.  The new stream gets a buffer of its own: interpolating across
+        the two streams would put the step between them into the input's slope."""
+        ramp = self.safety.model_ramp_s
+        latest = self.buffer.latest()
+        if ramp <= 0 or latest is None:
+            self._handover = None
+            return
+        self._handover = [None, latest, ramp]  # its start: the new stream's first stamp
+        self.buffer = SetpointBuffer(horizon_s=self.buffer.horizon_s)
+
+    def _restart_model(self) -> None:
+        """The rise has ended at neutral: the model starts at rest there, with no input."""
+        self._stepper = ModelStepper(self.model, self.h_s)
+        self._ramp, self._pending, self._handover = None, None, None
+        self._tau = self._tau_target.copy()
+        self._update_tau_flags()
+        self.buffer.clear()
+        trips, times = self.watchdog.trips, self.watchdog.trip_times_s
+        self.watchdog = Watchdog(self.safety.watchdog)
+        self.watchdog.trips, self.watchdog.trip_times_s = trips, times
 
     def set_safety(self, safety: SafetyConfig) -> None:
         """Use new safety limits; the output state (and the counters) carry over, so a
@@ -254,6 +312,10 @@ class Emulator:
         self.watchdog = Watchdog(safety.watchdog) if old is None else self._retarget_dog(safety)
         if old is not None:
             self.limiter.adopt(old)
+        motion = getattr(self, "motion", None)
+        if motion is not None:
+            motion.cfg.check_inside(safety.envelope.limits)
+            motion.limits = safety.envelope.limits
 
     def _retarget_guard(self, safety: SafetyConfig) -> SetpointGuard:
         self.guard.cfg = safety.guard
@@ -315,6 +377,10 @@ class Emulator:
         was rejected (the reason is counted in ``guard.rejected``); a limited setpoint is
         pushed in its limited form and counted in ``guard.limited``.
         """
+        if self.motion is not None and not self.motion.engaged:
+            rej = self.guard.rejected
+            rej["not_engaged"] = rej.get("not_engaged", 0) + 1
+            return False
         try:
             t = float(t_s)
         except (TypeError, ValueError):
@@ -322,6 +388,8 @@ class Emulator:
         res = self.guard.check(t, np.asarray(pose, dtype=float), quat_norm, now_s)
         for tp, xp in res.points:
             self.buffer.push(tp, xp)
+        if self._handover is not None and self._handover[0] is None and len(self.buffer):
+            self._handover[0] = float(self.buffer._t[0])
         return res.accepted
 
     def advance_to(self, now_s: float) -> list[TickOutput]:
@@ -359,6 +427,9 @@ class Emulator:
 
     def _tick(self) -> TickOutput:
         t_end = self._t0 + self._k * self.dt_s
+        motion = self.motion
+        if motion is not None and not motion.engaged:
+            return self._motion_tick(t_end, motion)
         try:
             pos, vel, acc = self._model_tick(t_end)
         except (StewartError, ArithmeticError, ValueError, np.linalg.LinAlgError):
@@ -368,6 +439,20 @@ class Emulator:
         if fade:
             pos = vel = acc = self._zeros
         pos, vel, acc = self.limiter.step(pos, vel, acc, force_track=fade)
+        if motion is not None:
+            motion.follow(pos, vel, acc)
+        self._k += 1
+        self.stats.ticks += 1
+        self._last = TickOutput(t_end, pos, vel, acc)
+        return self._last
+
+    def _motion_tick(self, t_end: float, motion: MotionBase) -> TickOutput:
+        """A tick outside the engaged state: the motion base's profile, through the limiter
+        (which passes it unchanged: it stays inside the envelope by construction)."""
+        pos, vel, acc = motion.step()
+        pos, vel, acc = self.limiter.step(pos, vel, acc)
+        if motion.engaged:
+            self._restart_model()
         self._k += 1
         self.stats.ticks += 1
         self._last = TickOutput(t_end, pos, vel, acc)
@@ -385,6 +470,8 @@ class Emulator:
                     [t - tau for tau in self._group_taus], self._group_cols)
             if held:
                 self.stats.underruns += 1
+            if self._handover is not None:
+                u, v = self._blend_input(t - self._tau_min, u, v)
             out = self._stepper.step(u, v, self._zeros)
             if self._ramp is not None:
                 out = self._ramp.blend(self.h_s, out, u, v, self._zeros)
@@ -394,6 +481,21 @@ class Emulator:
                 pending, self._pending = self._pending, None
                 self.set_model(pending)
         return out
+
+    def _blend_input(self, t_in: float, u: np.ndarray, v: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """A handover's input: the old commander's last setpoint faded into the new stream
+        (quintic weight over the ramp, from the input time the handover happened)."""
+        t0, hold, ramp = self._handover
+        if t0 is None or t_in <= t0:  # the new stream has not begun: the old input held
+            return hold, self._zeros
+        x = (t_in - t0) / ramp
+        if x >= 1.0:
+            self._handover = None
+            return u, v
+        w, dw, _ = smoothstep5(x)
+        d = u - hold
+        return hold + w * d, w * v + (dw / ramp) * d
 
     def _recover_model(self) -> None:
         """The model raised or diverged: count it and restart it at rest at the output."""
