@@ -13,3 +13,4 @@
     input_timeout_s: 0.5
     restamp_after_s: 1.0
     frame_id: platform_neutral
+    source: ''

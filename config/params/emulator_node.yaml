@@ -18,4 +18,9 @@
     stamp_future_tol_s: 0.5
     stamp_stale_s: 5.0
     max_setpoint_rate_hz: 5000.0
+    source: ''
+    autostart: true
+    settled_pose: [0.0, 0.0, -0.22, 0.0, 0.0, 0.0]
+    engage_speed_frac: 0.5
+    estop_decel_frac: 0.9
     max_input_wait_s: 0.25

@@ -114,7 +114,7 @@ def ros_loop_figures(duration_s: float) -> dict[str, float]:
                             fade_s=1.0)
     cmd = CommandNode(context=ctx, signal=sig, parameter_overrides=[
         Parameter("rate_hz", value=500.0), Parameter("start_delay_s", value=0.2),
-        Parameter("wait_for_subscribers", value=1)])
+        Parameter("wait_for_subscribers", value=1), Parameter("wait_for_engaged", value=True)])
     lis = Node("latency_probe", context=ctx)
     lat: list[float] = []
     clock = lis.get_clock()

@@ -121,7 +121,8 @@ def run_soak(duration_s: float, rate_hz: float = 1000.0, busy: bool = True,
         mon = SafetyMonitor(rate_hz, context=ctx)
         cmd = CommandNode(context=ctx, signal=sig, parameter_overrides=[
             Parameter("rate_hz", value=float(rate_hz)), Parameter("loop", value=True),
-            Parameter("start_delay_s", value=0.5), Parameter("wait_for_subscribers", value=1)])
+            Parameter("start_delay_s", value=0.5), Parameter("wait_for_subscribers", value=1),
+            Parameter("wait_for_engaged", value=True)])
         nodes = [emu, mon, cmd]
         for n in nodes:
             ex.add_node(n)

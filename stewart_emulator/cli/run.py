@@ -92,6 +92,10 @@ def accounting_table(res) -> str:
     lines.append(f"   emulator: {emu.get('ticks', 0)} ticks, {emu.get('setpoints_received', 0)} "
                  f"setpoints received, {emu.get('late_callbacks', 0)} late callbacks "
                  f"(caught up), {emu.get('watchdog_trips', 0)} watchdog trips")
+    if emu.get("commander") or emu.get("motion_state"):
+        lines.append(f"   motion base: {emu.get('motion_state', '?')}, obeying "
+                     f"{emu.get('commander') or 'nobody yet'}; ignored from other publishers: "
+                     f"{emu.get('ignored_publishers') or 'none'}")
     if res.cpu:
         lines.append("   CPU over the signal (cores): " + ", ".join(
             f"{k} {v:.2f}" for k, v in res.cpu.items()))

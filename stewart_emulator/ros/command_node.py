@@ -24,6 +24,7 @@ from rclpy.node import Node
 from stewart_emulator.core.signals import Signal, check_performable, signal_from_dict
 from stewart_emulator.errors import ConfigError
 from stewart_emulator.ros import conversions as cv
+from stewart_emulator.ros.motion_state import EngagedGate
 from stewart_emulator.ros.node_base import (
     STREAM_QOS, Diagnostics, Param, clock_ns, declare_all, run_node, timer_call_s)
 
@@ -39,6 +40,8 @@ PARAMS = (
     Param("frame_id", "platform_neutral", "setpoint frame"),
     Param("wait_for_subscribers", 0, "start only once this many subscribers are matched",
           lo=0, hi=100),
+    Param("wait_for_engaged", False, "start only once the motion base reports engaged "
+          "(stewart/motion_base/state)", read_only=True),
 )
 
 
@@ -81,6 +84,7 @@ class CommandNode(Node):
         self._t0: float | None = None
         self._k = 0
         self._block: tuple[int, list] | None = None
+        self._gate = EngagedGate(self) if v["wait_for_engaged"] else None
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self._diag = Diagnostics(self, lambda: {
             "signal": self.signal.describe(), "published": self.published, "late": self.late,
@@ -126,7 +130,8 @@ class CommandNode(Node):
     def _on_tick(self) -> None:
         now = self._now_s()
         if self._t0 is None:
-            if self._pub.get_subscription_count() < self.wait_for:
+            if self._pub.get_subscription_count() < self.wait_for or (
+                    self._gate is not None and not self._gate.open):
                 return
             self._t0 = timer_call_s(self, self._timer)  # the stamps on the timer's grid
         due = int(np.floor((now - self._t0) * self.rate_hz + 1e-9)) - self._k + 1

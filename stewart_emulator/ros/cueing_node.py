@@ -27,12 +27,17 @@ import math
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
 from stewart_emulator.core.cueing import CueingLoop, WashoutConfig, load_washout
+from stewart_emulator.errors import StewartError
 from stewart_emulator.ros import conversions as cv
+from stewart_emulator.ros.commander import Commander, validate_source
+from stewart_emulator.ros.executors import create_identified_subscription
 from stewart_emulator.ros.node_base import (
-    STREAM_QOS, Diagnostics, Param, clock_ns, declare_all, run_node, timer_call_s)
+    STREAM_QOS, Diagnostics, Param, accept, clock_ns, declare_all, refuse, run_node,
+    timer_call_s)
 
 SETPOINT_TOPIC = "stewart/setpoint"
 
@@ -55,6 +60,8 @@ PARAMS = (
     Param("restamp_after_s", 1.0, "input stamps further than this from the clock are moved "
           "onto it by the first message's offset (s)", read_only=True, lo=0.0, hi=1e9),
     Param("frame_id", "platform_neutral", "setpoint frame", read_only=True),
+    Param("source", "", "the node whose vehicle motion to take (fully qualified, e.g. "
+          "/flight_node); empty: the first that publishes it; setting it hands over"),
 )
 
 
@@ -90,7 +97,11 @@ class CueingNode(Node):
         self.frame_mismatch = 0
         self.offset_s: float | None = None
         self._pub = self.create_publisher(PoseStamped, SETPOINT_TOPIC, STREAM_QOS)
-        self._sub = self.create_subscription(Imu, v["input_topic"], self._on_input, STREAM_QOS)
+        self._sub = create_identified_subscription(self, Imu, v["input_topic"], STREAM_QOS,
+                                                   self._on_input_bytes)
+        self.commander = Commander(self, [self._sub.topic_name], validate_source(v["source"]),
+                                   "vehicle motion")
+        self.add_on_set_parameters_callback(self._on_set)
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self._seen: dict = {}
         self._diag = Diagnostics(self, self._diag_values, level=self._diag_level)
@@ -107,6 +118,19 @@ class CueingNode(Node):
 
     def _now_s(self) -> float:
         return self._clock_ns() * 1e-9
+
+    def _on_set(self, params):
+        for p in params:
+            if p.name == "source":
+                try:
+                    self.commander.hand_over(str(p.value))
+                except StewartError as exc:
+                    return refuse(str(exc))
+        return accept()
+
+    def _on_input_bytes(self, data: bytes, info) -> None:
+        if self.commander.admit(self._sub.topic_name, info):
+            self._on_input(deserialize_message(data, Imu))
 
     def _on_input(self, msg: Imu) -> None:
         t_s, f, w, rp = imu_from_msg(msg)
@@ -133,7 +157,8 @@ class CueingNode(Node):
         return {"preset": self.cfg.name, "rate_hz": self.rate_hz, "received": st.received,
                 "published": st.published, "refused_samples": st.out_of_order,
                 "stale_ticks": st.stale_ticks, "frame_mismatch": self.frame_mismatch,
-                "clock_offset_s": self.offset_s or 0.0, **ws.to_dict()}
+                "clock_offset_s": self.offset_s or 0.0, **self.commander.values(),
+                **ws.to_dict()}
 
     def _diag_level(self) -> tuple[int, str]:
         """WARN while the washout or the envelope limits (any counter grew since the last
@@ -143,6 +168,9 @@ class CueingNode(Node):
                 "velocity_beyond_envelope", "acceleration_beyond_envelope", "stale_ticks")
         fresh = [k for k in keys if values[k] > self._seen.get(k, 0)]
         self._seen = {k: values[k] for k in keys}
+        commander = self.commander.level()
+        if commander is not None:
+            return commander
         if fresh:
             return DiagnosticStatus.WARN, "limiting: " + ", ".join(fresh)
         return DiagnosticStatus.OK, "ok"

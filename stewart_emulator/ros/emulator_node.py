@@ -12,6 +12,16 @@ Parameters: ``model`` (YAML path; empty = reduced model from ``fb_hz`` and ``tau
 ``max_setpoint_rate_hz``.  Changes are validated (an invalid value is refused with a reason)
 and applied without a jump.  ``/diagnostics`` carries every safety counter, at WARN while
 limiting or rejecting and at ERROR while the watchdog holds the output at neutral.
+
+A motion base for the host (docs/operation.md): a ROS 2 managed (lifecycle) node.
+Unconfigured and inactive it holds the settled pose (``settled_pose``) and takes no setpoints;
+``activate`` engages (rises to neutral inside Table 1, then follows its commander);
+``deactivate`` parks (back to settled); an emergency stop (service ``~/estop``, or ``true``
+on the latched topic ``stewart/estop``) brakes from any state, settles and latches until
+``~/reset_estop``.  ``autostart`` (default true) configures and engages at start.  It obeys
+one commander (``source``, or the first publisher whose setpoint it took,
+``ros/commander.py``); every other publisher is ignored, counted and named.  The state is
+published on ``stewart/motion_base/state`` (latched) and on ``/diagnostics``.
 """
 
 from __future__ import annotations
@@ -22,15 +32,22 @@ from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
-from rclpy.node import Node
+from lifecycle_msgs.msg import Transition
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
 
 from stewart_emulator.core.emulator import Emulator
 from stewart_emulator.core.model import Model
 from stewart_emulator.core.safety import (
     SRS_HOST_LIMITS, AxisLimits, EnvelopeConfig, GuardConfig, SafetyConfig, WatchdogConfig)
+from stewart_emulator.core.safety.motion_base import MotionBaseConfig, Refused
 from stewart_emulator.errors import ConfigError, StewartError
 from stewart_emulator.ros import conversions as cv
 from stewart_emulator.ros.budget import emulator_budget
+from stewart_emulator.ros.commander import Commander, validate_source
+from stewart_emulator.ros.executors import create_identified_subscription
+from stewart_emulator.ros.motion_state import ESTOP_TOPIC, LATCHED_QOS, STATE_TOPIC
 from stewart_emulator.ros.node_base import (
     STREAM_QOS, Diagnostics, Param, accept, clock_ns, declare_all, refuse, run_node,
     timer_call_s)
@@ -67,7 +84,22 @@ SAFETY = (
           lo=1.0, hi=1e6),
 )
 SAFETY_PARAMS = frozenset(p.name for p in SAFETY)
-PARAMS = MODEL_PARAMS + SAFETY + (
+#: Operation (docs/operation.md).
+OPERATION = (
+    Param("source", "", "the node whose setpoints to obey (fully qualified, e.g. "
+          "/command_node); empty: the first whose setpoint is taken; setting it hands over"),
+    Param("autostart", True, "configure and engage at start (false: wait for the lifecycle "
+          "transitions)", read_only=True),
+    Param("settled_pose", list(MotionBaseConfig().settled),
+          "settled pose relative to neutral, surge .. yaw (m, rad)", read_only=True),
+    Param("engage_speed_frac", MotionBaseConfig().speed_frac,
+          "part of each DOF's speed and acceleration limit a rise or a lowering uses",
+          read_only=True, lo=0.05, hi=1.0),
+    Param("estop_decel_frac", MotionBaseConfig().estop_frac,
+          "part of each DOF's acceleration limit an emergency stop brakes with",
+          read_only=True, lo=0.05, hi=1.0),
+)
+PARAMS = MODEL_PARAMS + SAFETY + OPERATION + (
     Param("max_input_wait_s", 0.25, "how long a tick waits for its setpoint after a stall "
           "before holding the newest (s)", read_only=True, lo=0.0, hi=1.0),
 )
@@ -100,7 +132,17 @@ def safety_from_values(values: dict) -> SafetyConfig:
                         model_ramp_s=float(values["model_ramp_s"]))
 
 
-class EmulatorNode(Node):
+def motion_config(values: dict) -> MotionBaseConfig:
+    """The motion base's configuration from the node's parameter values."""
+    settled = [float(x) for x in values["settled_pose"]]
+    if len(settled) != 6:
+        raise ConfigError(f"settled_pose needs six values (surge .. yaw), got {len(settled)}")
+    frac = float(values["engage_speed_frac"])
+    return MotionBaseConfig(settled=tuple(settled), speed_frac=frac, acc_frac=frac,
+                            brake_frac=frac, estop_frac=float(values["estop_decel_frac"]))
+
+
+class EmulatorNode(LifecycleNode):
     EXECUTABLE = "emulator_node"
     PARAMS = PARAMS
 
@@ -117,6 +159,7 @@ class EmulatorNode(Node):
         self.budget.check("emulator_node")  # refuse a rate this machine cannot hold
         self.emulator = Emulator(first, self.cfg.rate_hz, max_input_wait_s=v["max_input_wait_s"],
                                  safety=safety_from_values(self.safety_values))
+        self.motion = self.emulator.attach_motion_base(motion_config(v))
         self.received = 0
         self.callback_errors = 0
         self._level_seen: dict = {}
@@ -129,8 +172,11 @@ class EmulatorNode(Node):
         self.published = 0
         #: the longest one tick's three publishes took (s): DDS blocking shows here
         self.max_publish_s = 0.0
-        sub = self.create_subscription(PoseStamped, SETPOINT_TOPIC, self._on_setpoint,
-                                       STREAM_QOS, raw=True)
+        sub = create_identified_subscription(self, PoseStamped, SETPOINT_TOPIC,
+                                             STREAM_QOS, self._on_setpoint)
+        self.commander = Commander(self, [sub.topic_name], validate_source(v["source"]),
+                                   "setpoints")
+        self._setup_operation(v["autostart"])
         # the model's clock starts at the first tick, not here: the executor starts spinning
         # a few hundred ms after the node is built, and those ticks would all be late
         self._timer = self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer)
@@ -139,16 +185,163 @@ class EmulatorNode(Node):
         self.get_logger().info(
             f"emulating {self.emulator.model.describe()} at {self.cfg.rate_hz:g} Hz: "
             f"{sub.topic_name} -> {self._pub_pose.topic_name.rsplit('/', 1)[0]}/"
-            "{pose,twist,accel}; watchdog "
+            "{pose,twist,accel}; "
+            f"obeying {self.commander.source or 'the first publisher'}; watchdog "
             f"{self.safety_values['watchdog_timeout_s']:g} s; budget: {self.budget.describe()}")
+
+    # -- operation (docs/operation.md) ---------------------------------------------------
+    def _setup_operation(self, autostart: bool) -> None:
+        """The lifecycle's guard, the e-stop service and topic, the latched state."""
+        # a transition not valid from the current state is refused with a reason: rclpy's
+        # own callback raises RCLError inside the service, which ends the node's spin
+        srv = self._service_change_state
+        srv.callback = self._on_change_state
+        self._pub_state = self.create_publisher(String, STATE_TOPIC, LATCHED_QOS)
+        self._state_seen = -1
+        self.refusals = 0
+        self.not_engaged_logged = False
+        self.create_service(Trigger, "~/estop", self._on_estop_service)
+        self.create_service(Trigger, "~/reset_estop", self._on_reset_service)
+        self.create_subscription(Bool, ESTOP_TOPIC, self._on_estop_topic, LATCHED_QOS)
+        self.estop_pressed = False
+        self.shutting_down = False
+        self._publish_state()
+        if autostart:
+            self.trigger_configure()
+            self.trigger_activate()
+
+    @property
+    def done(self) -> bool:
+        """Shut down and at rest: run_node ends the process."""
+        return self.shutting_down and self.motion.at_rest and not self.motion.engaged
+
+    def lifecycle_state(self) -> str:
+        """The lifecycle state's label (``unconfigured``, ``inactive``, ``active``, ...)."""
+        return self._state_machine.current_state[1]
+
+    def refuse_request(self, what: str, reason: str) -> str:
+        """One log line for a refused request; returns the reason (for a response)."""
+        self.refusals += 1
+        line = f"{what} refused: {reason}"
+        self.get_logger().warning(line)
+        return line
+
+    def _on_change_state(self, req, resp):
+        """``~/change_state`` that answers every request: a transition the state machine
+        does not have from its current state is refused (success false, one log line)."""
+        sm = self._state_machine
+        available = {t[0]: t[1] for t in sm.available_transitions}
+        by_label = {lbl: tid for tid, lbl in available.items()}
+        tid = by_label.get(req.transition.label) if req.transition.label else \
+            req.transition.id
+        if tid not in available:
+            asked = req.transition.label or f"transition {req.transition.id}"
+            self.refuse_request(asked, f"not a transition from {self.lifecycle_state()} "
+                                f"(available: {', '.join(sorted(by_label)) or 'none'})")
+            resp.success = False
+            return resp
+        resp.success = self._trigger(tid) == TransitionCallbackReturn.SUCCESS
+        return resp
+
+    def _trigger(self, transition_id: int):
+        trig = {Transition.TRANSITION_CONFIGURE: self.trigger_configure,
+                Transition.TRANSITION_CLEANUP: self.trigger_cleanup,
+                Transition.TRANSITION_ACTIVATE: self.trigger_activate,
+                Transition.TRANSITION_DEACTIVATE: self.trigger_deactivate}.get(transition_id)
+        if trig is None:  # the shutdown transitions (one per state)
+            return self.trigger_shutdown()
+        return trig()
+
+    def _motion_request(self, what: str, fn) -> TransitionCallbackReturn:
+        try:
+            fn()
+        except Refused as exc:
+            self.refuse_request(what, str(exc))
+            return TransitionCallbackReturn.FAILURE
+        self.get_logger().info(f"{what}: {self.motion.describe()}")
+        self._publish_state()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        return self._motion_request("configure", self.motion.configure)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        return self._motion_request("cleanup", self.motion.cleanup)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        return self._motion_request("engage", self.motion.engage)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        if self.motion.state == "estop":  # stopping or stopped already: inactive it is
+            return TransitionCallbackReturn.SUCCESS
+        return self._motion_request("park", self.emulator.park)
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Park first when engaged; the process ends once the platform is at rest."""
+        if self.motion.state in ("engaging", "engaged"):
+            self._motion_request("park", self.emulator.park)
+        self.shutting_down = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def emergency_stop(self, reason: str) -> bool:
+        """Stop from any state (docs/operation.md); False when one is already under way."""
+        started = self.emulator.estop(reason)
+        if started:
+            self.get_logger().error(f"EMERGENCY STOP ({reason}): braking at "
+                                    f"{self.motion.cfg.estop_frac:g} of Table 1's "
+                                    "acceleration, then settling; engage refused until reset")
+            if self.lifecycle_state() == "active":
+                self.trigger_deactivate()  # the lifecycle follows: inactive
+            self._publish_state()
+        return started
+
+    def _on_estop_service(self, req, resp):
+        started = self.emergency_stop("service call")
+        resp.success = True
+        resp.message = (f"emergency stop: {self.motion.describe()}" if started else
+                        f"emergency stop already {self.motion.describe()}")
+        return resp
+
+    def _on_estop_topic(self, msg) -> None:
+        self.estop_pressed = bool(msg.data)
+        if self.estop_pressed:
+            self.emergency_stop(f"{ESTOP_TOPIC} true")
+
+    def _on_reset_service(self, req, resp):
+        if self.estop_pressed:
+            resp.success = False
+            resp.message = self.refuse_request("reset", f"{ESTOP_TOPIC} still reads true "
+                                               "(release the stop first)")
+            return resp
+        try:
+            self.motion.reset()
+        except Refused as exc:
+            resp.success = False
+            resp.message = self.refuse_request("reset", str(exc))
+            return resp
+        self.get_logger().info("emergency stop reset: parked (engage with activate)")
+        self._publish_state()
+        resp.success, resp.message = True, "reset: parked"
+        return resp
+
+    def _publish_state(self) -> None:
+        """The motion state on the latched topic, when it changed."""
+        if self.motion.transitions != self._state_seen:
+            self._state_seen = self.motion.transitions
+            self._pub_state.publish(String(data=self.motion.describe()))
+            if self.motion.engaged:
+                self.not_engaged_logged = False
 
     def summary(self) -> str:
         """What the node did (for the log line at stop)."""
         s, st = self.emulator.stats, self.emulator.safety_stats()
         rejected = sum(self.rejected.values())
-        return (f"{s.ticks} ticks ({s.late_ticks} late), {self.received} setpoints received ({rejected} rejected), "
-                f"{s.late_callbacks} late callbacks, {st['watchdog_trips']} watchdog trips, "
-                f"{st['envelope_breaches']} envelope breaches")
+        ignored = self.commander.values()
+        return (f"{s.ticks} ticks ({s.late_ticks} late), {self.received} setpoints received "
+                f"({rejected} rejected, {ignored['ignored_messages']} ignored from other "
+                f"publishers), {s.late_callbacks} late callbacks, {st['watchdog_trips']} "
+                f"watchdog trips, {st['envelope_breaches']} envelope breaches; "
+                f"{self.motion.describe()}")
 
     @property
     def rejected(self) -> dict[str, int]:
@@ -164,6 +357,9 @@ class EmulatorNode(Node):
         try:
             new, model = self._model_change(changes)
             safety = self._safety_change(changes)
+            if "source" in changes:
+                self.commander.hand_over(str(changes["source"]))
+                self.emulator.hand_over(self._now_s())
         except (StewartError, TypeError, ValueError) as exc:
             return refuse(str(exc))
         if model is not None:
@@ -207,8 +403,17 @@ class EmulatorNode(Node):
         return safety
 
     # -- data -----------------------------------------------------------------------------
-    def _on_setpoint(self, data: bytes) -> None:
+    def _on_setpoint(self, data: bytes, info) -> None:
         self.received += 1
+        if not self.commander.admit(SETPOINT_TOPIC, info):
+            return
+        if not self.motion.engaged:
+            self.emulator.push_setpoint(0.0, None)  # counted: rejected_not_engaged
+            if not self.not_engaged_logged:
+                self.not_engaged_logged = True
+                self.get_logger().warning(f"setpoints refused while {self.motion.describe()}"
+                                          " (engage with the lifecycle's activate)")
+            return
         try:
             t_s, pose, qnorm = self._wire.pose_from_bytes(data)
         except (ValueError, OverflowError, FloatingPointError):
@@ -224,6 +429,8 @@ class EmulatorNode(Node):
         if not self.emulator.started:  # the model's grid on the timer's (node_base)
             self.emulator.start(timer_call_s(self, self._timer))
         self._on_tick()
+        if self.motion.transitions != self._state_seen:
+            self._publish_state()
 
     def _on_tick(self) -> None:
         wire = self._wire
@@ -248,7 +455,11 @@ class EmulatorNode(Node):
                 # the newest tick's stamp minus the clock: within a tick while it keeps up
                 "model_time_drift_ms": round(1e3 * (self.emulator.model_time_s - self._now_s()),
                                              3),
-                "callback_errors": self.callback_errors, **self.emulator.safety_stats()}
+                "callback_errors": self.callback_errors,
+                "motion_state": self.motion.describe(),
+                "lifecycle_state": self.lifecycle_state(),
+                "estop_latched": int(self.motion.latched), "refused_requests": self.refusals,
+                **self.commander.values(), **self.emulator.safety_stats()}
 
     def _diag_level(self) -> tuple[int, str]:
         """ERROR while the watchdog holds the output (or on a breach), WARN while limiting or
@@ -258,15 +469,22 @@ class EmulatorNode(Node):
             k.startswith(("rejected_", "setpoint_", "limited_")))}
         fresh = sorted(k for k, v in counters.items() if v > self._level_seen.get(k, 0))
         self._level_seen = counters
+        if self.motion.latched:
+            return DiagnosticStatus.ERROR, f"emergency stop: {self.motion.describe()}"
+        commander = self.commander.level()
+        if commander is not None and commander[0] >= 2:  # ERROR: input refused as ambiguous
+            return commander
         if st["envelope_breaches"]:
             return DiagnosticStatus.ERROR, f"{st['envelope_breaches']} envelope breaches"
         if st["watchdog_active"]:
             return DiagnosticStatus.ERROR, (f"watchdog: no setpoints for {st['starved_s']:.2f} s;"
                                             " output fading to / holding neutral")
+        if commander is not None:
+            return commander
         if st["limiting_now"] or fresh:
             what = ", ".join(fresh) or "tracking"
             return DiagnosticStatus.WARN, f"limiting/rejecting: {what}"
-        return DiagnosticStatus.OK, "ok"
+        return DiagnosticStatus.OK, self.motion.describe()
 
 
 def main(args=None) -> int:

@@ -21,9 +21,12 @@ from sensor_msgs.msg import Imu
 from stewart_emulator.core.imu import VirtualImu, host_model, profile
 from stewart_emulator.core.model import Model
 from stewart_emulator.ros import conversions as cv
-from stewart_emulator.ros.executors import PolledGroup, create_polled_subscription, drain
+from stewart_emulator.errors import StewartError
+from stewart_emulator.ros.commander import Commander, validate_source
+from stewart_emulator.ros.executors import PolledGroup, create_identified_subscription, drain
 from stewart_emulator.ros.node_base import (
-    STREAM_QOS, Diagnostics, Param, clock_ns, declare_all, run_node, timer_call_s)
+    STREAM_QOS, Diagnostics, Param, accept, clock_ns, declare_all, refuse, run_node,
+    timer_call_s)
 
 PLATFORM_TOPIC = "stewart/platform/{}"
 IMU_TOPIC = "stewart/imu/{}"
@@ -37,6 +40,8 @@ PARAMS = (
     Param("input_lag_s", 0.005, "how far behind the clock samples are computed (s)",
           read_only=True, lo=0.0, hi=1.0),
     Param("frame_id", "imu_link", "IMU frame", read_only=True),
+    Param("source", "", "the node whose platform motion to measure (fully qualified, e.g. "
+          "/emulator_node); empty: the first that publishes it; setting it hands over"),
 )
 
 
@@ -76,15 +81,22 @@ class ImuNode(Node):
         self._wire = cv.Wire(self.frame_id)
         self.callback_errors = 0
         group = PolledGroup()
-        self._subs = [create_polled_subscription(
+        self._subs = [create_identified_subscription(
             self, typ, PLATFORM_TOPIC.format(kind), STREAM_QOS,
-            lambda m, _info, k=kind: self._on_platform(k, m), group)
+            lambda m, info, k=kind: self._on_platform(k, m, info), polled=True, group=group)
             for kind, typ in (("pose", PoseStamped), ("twist", TwistStamped),
                               ("accel", AccelStamped))]
+        self._topics = {k: s.topic_name for k, s in zip(("pose", "twist", "accel"),
+                                                         self._subs)}
+        # one commander for the three topics: one node publishes them all
+        self.commander = Commander(self, list(self._topics.values()),
+                                   validate_source(v["source"]), "platform motion")
+        self.add_on_set_parameters_callback(self._on_set)
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
-        self._diag = Diagnostics(self, lambda: {
+        self._diag = Diagnostics(self, level=self._diag_level, values=lambda: {
             "profile": prof.name, "host": host_m.describe(), "received": self.received,
-            "inputs_matched": min(s.get_publisher_count() for s in self._subs), **{
+            "inputs_matched": min(s.get_publisher_count() for s in self._subs),
+            **self.commander.values(), **{
                 f"published_{k}": v for k, v in self.published.items()},
             **{f"late_{k}": v for k, v in self.late.items()}})
         self.get_logger().info(
@@ -101,8 +113,22 @@ class ImuNode(Node):
     def _now_s(self) -> float:
         return self._clock_ns() * 1e-9
 
-    def _on_platform(self, kind: str, data: bytes) -> None:
+    def _on_set(self, params):
+        for p in params:
+            if p.name == "source":
+                try:
+                    self.commander.hand_over(str(p.value))
+                except StewartError as exc:
+                    return refuse(str(exc))
+        return accept()
+
+    def _diag_level(self) -> tuple[int, str]:
+        return self.commander.level() or (0, "ok")
+
+    def _on_platform(self, kind: str, data: bytes, info=None) -> None:
         self.received += 1
+        if not self.commander.admit(self._topics[kind], info):
+            return
         try:
             if kind == "pose":
                 t_s, vals, _ = self._wire.pose_from_bytes(data)

@@ -102,7 +102,7 @@ def _build(add, ctx, group: str, sc: Scenario, washout: WashoutConfig, plan: Omc
                                    parameter_overrides=_params(
                                        rate_hz=float(sc.command_rate_hz),
                                        start_delay_s=float(sc.lead_s),
-                                       wait_for_subscribers=2)))
+                                       wait_for_subscribers=2, wait_for_engaged=True)))
     return nodes
 
 

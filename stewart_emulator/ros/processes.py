@@ -57,7 +57,7 @@ def _args(sc: Scenario, bag: Path, work: Path) -> dict[str, list[str]]:
                       seed=int(sc.imu_seed)),
         "command_node": p(scenario=str(Path(sc.source).resolve()),
                           rate_hz=float(sc.command_rate_hz), start_delay_s=float(sc.lead_s),
-                          wait_for_subscribers=2),
+                          wait_for_subscribers=2, wait_for_engaged="true"),
     }
 
 

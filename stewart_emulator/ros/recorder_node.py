@@ -23,7 +23,7 @@ import importlib
 import struct
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from stewart_emulator.errors import ConfigError
 from stewart_emulator.io.bag import CHUNK_COMPRESSIONS, DEFAULT_FLUSH_INTERVAL_S, BagWriter
@@ -139,11 +139,17 @@ class RecorderNode(Node):
                 lambda data, info, t=topic, h=stamped: self._on_msg(t, data, info, h))
 
     def _qos_for(self, topic: str) -> QoSProfile:
-        """Reliable, unless every publisher of ``topic`` is best-effort."""
-        offered = [i.qos_profile.reliability for i in self.get_publishers_info_by_topic(topic)]
-        if offered and all(r == ReliabilityPolicy.BEST_EFFORT for r in offered):
-            return RECORD_QOS_BEST_EFFORT
-        return RECORD_QOS
+        """Reliable, unless every publisher of ``topic`` is best-effort; transient local
+        when every publisher latches (a state topic: its newest message, sent before the
+        recorder subscribed, is recorded too, as ``ros2 bag record`` does)."""
+        infos = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+        qos = RECORD_QOS
+        if infos and all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in infos):
+            qos = RECORD_QOS_BEST_EFFORT
+        if infos and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in infos):
+            qos = QoSProfile(depth=qos.depth, reliability=qos.reliability,
+                             history=qos.history, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        return qos
 
     def take(self) -> int:
         """Take and write what every subscription holds now; returns how many."""

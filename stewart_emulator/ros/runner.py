@@ -26,7 +26,7 @@ from stewart_emulator.ros.recorder_node import RecorderNode
 #: What the pipeline records, relative to the nodes' namespace (the nodes' own names)...
 RECORDED = ["stewart/setpoint", "stewart/platform/pose", "stewart/platform/twist",
             "stewart/platform/accel", "stewart/imu/data", "stewart/imu/raw", "vehicle/imu",
-            "/diagnostics"]
+            "/diagnostics", "stewart/motion_base/state"]
 #: ... and the pipeline's topics as they resolve with no namespace (the interface's names).
 PIPELINE_TOPICS = ["/stewart/setpoint", "/stewart/platform/pose", "/stewart/platform/twist",
                    "/stewart/platform/accel", "/stewart/imu/data"]
@@ -195,14 +195,16 @@ def _source(sc: Scenario, ctx, add, ns: dict):
     rate = float(sc.command_rate_hz)
     if sc.cueing is None:
         return add(CommandNode(context=ctx, signal=sc.signal, **ns, parameter_overrides=_params(
-            rate_hz=rate, start_delay_s=float(sc.lead_s), wait_for_subscribers=2))), None
+            rate_hz=rate, start_delay_s=float(sc.lead_s), wait_for_subscribers=2,
+        wait_for_engaged=True))), None
     from stewart_emulator.ros.cueing_node import CueingNode
     from stewart_emulator.ros.vehicle_node import VehicleNode
 
     cueing = add(CueingNode(context=ctx, washout=sc.cueing, **ns,
                             parameter_overrides=_params(rate_hz=rate)))
     vehicle = add(VehicleNode(sc.vehicle, context=ctx, **ns, parameter_overrides=_params(
-        rate_hz=rate, start_delay_s=float(sc.lead_s), wait_for_subscribers=2)))
+        rate_hz=rate, start_delay_s=float(sc.lead_s), wait_for_subscribers=2,
+        wait_for_engaged=True)))
     return vehicle, cueing
 
 

@@ -16,6 +16,7 @@ from sensor_msgs.msg import Imu
 from stewart_emulator.core.frames import GRAVITY_M_S2, euler_to_quat
 from stewart_emulator.core.signals import VehicleMotion
 from stewart_emulator.ros import conversions as cv
+from stewart_emulator.ros.motion_state import EngagedGate
 from stewart_emulator.ros.node_base import STREAM_QOS, Param, declare_all
 
 VEHICLE_TOPIC = "vehicle/imu"
@@ -27,6 +28,8 @@ PARAMS = (
     Param("wait_for_subscribers", 0, "start once this many subscribers are matched",
           read_only=True, lo=0, hi=100),
     Param("frame_id", "vehicle_prp", "frame of the pilot reference point", read_only=True),
+    Param("wait_for_engaged", False, "start only once the motion base reports engaged "
+          "(stewart/motion_base/state)", read_only=True),
 )
 
 
@@ -51,6 +54,7 @@ class VehicleNode(Node):
                       np.array([0.0, 0.0, 0.0, 1.0]))
         self._t0: float | None = None
         self._k = 0
+        self._gate = EngagedGate(self) if v["wait_for_engaged"] else None
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self.get_logger().info(f"vehicle {motion.describe()} ({motion.duration_s:.0f} s) at "
                                f"{self.rate_hz:g} Hz on {self._pub.topic_name}")
@@ -73,7 +77,8 @@ class VehicleNode(Node):
     def _on_tick(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
         if self._t0 is None:
-            if self._pub.get_subscription_count() < self.wait_for:
+            if self._pub.get_subscription_count() < self.wait_for or (
+                    self._gate is not None and not self._gate.open):
                 return
             self._t0 = now
         due = int(np.floor((now - self._t0) * self.rate_hz + 1e-9)) - self._k + 1

@@ -97,7 +97,8 @@ def live():
             Parameter("rate_hz", value=RATE_HZ), Parameter("fb_hz", value=2.0)]))
         inj = add(Injector(context=ctx))
         assert spin_until(ex, lambda: inj.pub.get_subscription_count() >= 1
-                          and emu._pub_pose.get_subscription_count() >= 1, 10.0)
+                          and emu._pub_pose.get_subscription_count() >= 1
+                          and emu.motion.engaged, 10.0)  # risen to neutral (autostart)
         yield ex, emu, inj
 
 

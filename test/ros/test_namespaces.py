@@ -26,7 +26,9 @@ RATE_HZ = 100.0
 #: The interface's topics (INTERFACE.md) and the analyser's own.
 INTERFACE = {"/stewart/setpoint", "/stewart/platform/pose", "/stewart/platform/twist",
              "/stewart/platform/accel", "/stewart/imu/data", "/diagnostics",
-             "/stewart/analysis/describing_function"}
+             "/stewart/analysis/describing_function",
+             # the motion base's state and its e-stop input (docs/operation.md)
+             "/stewart/motion_base/state", "/stewart/estop"}
 GRAPH_WIDE = {"/diagnostics", "/parameter_events", "/rosout", "/clock"}
 
 
@@ -111,7 +113,7 @@ def test_two_namespaced_pipelines_in_one_graph_do_not_cross(tmp_path):
             nodes[ns]["cmd"] = add(CommandNode(
                 context=ctx, cli_args=ns_args(ns), signal=sig[ns], parameter_overrides=[
                     p("rate_hz", value=RATE_HZ), p("start_delay_s", value=0.2),
-                    p("wait_for_subscribers", value=2)]))
+                    p("wait_for_subscribers", value=2), p("wait_for_engaged", value=True)]))
         assert spin_until(ex, lambda: all(n["cmd"].published > 150 for n in nodes.values()),
                           20.0)
         spin_for(ex, 0.3)
@@ -132,6 +134,7 @@ def test_two_namespaced_pipelines_in_one_graph_do_not_cross(tmp_path):
     assert sum(unspaced.values()) == 2 and unspaced["/stewart/platform/pose"] == 1
     assert {"/a/stewart/imu/data", "/b/stewart/platform/twist"} <= graph
     a, b = np.array(probe.poses["/a"]), np.array(probe.poses["/b"])
+    b = b[np.argmax(np.abs(b[:, 2]) < 1e-12):]  # after the rise from settled (engaged)
     assert np.abs(a[:, 2]).max() > 1e-3 and np.abs(a[:, 4]).max() < 1e-12  # /a: heave only
     assert np.abs(b[:, 4]).max() > 1e-3 and np.abs(b[:, 2]).max() < 1e-12  # /b: pitch only
     ia = np.array([m.angular_velocity.y for m in probe.imu["/a"]])

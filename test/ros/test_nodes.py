@@ -38,7 +38,7 @@ def test_executor_stall_loses_no_model_time_and_shifts_no_delay(tmp_path):
         emu = add(EmulatorNode(context=ctx, model=model, parameter_overrides=p(rate_hz=500.0)))
         assert spin_until(ex, lambda: "/stewart/platform/pose" in rec.subscribed, 10.0)
         cmd = add(CommandNode(context=ctx, signal=sig, parameter_overrides=p(
-            rate_hz=500.0, start_delay_s=0.5, wait_for_subscribers=2)))
+            rate_hz=500.0, start_delay_s=0.5, wait_for_subscribers=2, wait_for_engaged=True)))
         stalls = []
 
         def stall():
@@ -71,12 +71,15 @@ def test_imu_at_rest_reads_gravity_and_noise(tmp_path):
     with ros_context() as (ctx, ex, add):
         rec = add(RecorderNode(context=ctx, parameter_overrides=p(
             output=str(bag), topics=["/stewart/imu/data"])))
-        add(EmulatorNode(context=ctx, parameter_overrides=p(rate_hz=200.0)))
+        emu = add(EmulatorNode(context=ctx, parameter_overrides=p(rate_hz=200.0)))
         add(ImuNode(context=ctx, parameter_overrides=p(profile="mpi_imu", rate_hz=200.0)))
         assert spin_until(ex, lambda: "/stewart/imu/data" in rec.subscribed, 10.0)
-        spin_for(ex, 2.0)
+        assert spin_until(ex, lambda: emu.motion.engaged, 10.0)  # the rise from settled
+        t_rest = emu.emulator.model_time_s + 0.2  # the host's response to the rise has ended
+        spin_for(ex, 2.2)
         rec.close()
     imu = read_topic(bag, "/stewart/imu/data")
+    imu = imu.window(t_rest, np.inf)
     assert len(imu) > 200
     fz = imu.column("accel_z_m_s2")
     assert abs(fz.mean() - 9.81) < 0.01

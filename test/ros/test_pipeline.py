@@ -46,7 +46,7 @@ def run_emulator_pipeline(bag, rate_hz, sig, model):
         add(EmulatorNode(context=ctx, model=model, parameter_overrides=p(rate_hz=rate_hz)))
         assert spin_until(ex, lambda: "/stewart/platform/pose" in rec.subscribed, 10.0)
         cmd = add(CommandNode(context=ctx, signal=sig, parameter_overrides=p(
-            rate_hz=500.0, start_delay_s=0.5, wait_for_subscribers=2)))
+            rate_hz=500.0, start_delay_s=0.5, wait_for_subscribers=2, wait_for_engaged=True)))
         assert spin_until(ex, lambda: cmd.finished, sig.duration_s + 15.0)
         spin_for(ex, 0.3)
         rec.close()

@@ -122,7 +122,8 @@ def test_the_emulator_takes_every_setpoint_while_catching_up():
                                parameter_overrides=[Parameter("rate_hz", value=500.0)]))
         cmd = add(CommandNode(context=ctx, signal=sig, parameter_overrides=[
             Parameter("rate_hz", value=500.0), Parameter("start_delay_s", value=0.2),
-            Parameter("wait_for_subscribers", value=1)]))
+            Parameter("wait_for_subscribers", value=1),
+            Parameter("wait_for_engaged", value=True)]))
         stall = add(Staller(0.06, 0.5, context=ctx))
         assert spin_until(ex, lambda: cmd.finished, sig.duration_s + 15.0)
         cmd._timer.cancel()  # no more setpoints: what was sent has arrived after a moment
