@@ -161,11 +161,18 @@ class _Recorder:
 def _stub_launch(monkeypatch) -> dict[str, type]:
     kinds = {n: type(n, (_Recorder,), {}) for n in (
         "LaunchDescription", "DeclareLaunchArgument", "IfCondition", "LaunchConfiguration",
-        "PythonExpression", "Node", "ParameterValue")}
-    mods = {"launch": ["LaunchDescription"], "launch.actions": ["DeclareLaunchArgument"],
-            "launch.conditions": ["IfCondition"],
+        "PythonExpression", "Node", "ParameterValue", "EmitEvent", "RegisterEventHandler",
+        "OnStateTransition", "ChangeState")}
+    # a lifecycle node is a Node (as in launch_ros)
+    kinds["LifecycleNode"] = type("LifecycleNode", (kinds["Node"],), {})
+    kinds["matches_action"] = lambda action: ("matches", action)
+    mods = {"launch": ["LaunchDescription"],
+            "launch.actions": ["DeclareLaunchArgument", "EmitEvent", "RegisterEventHandler"],
+            "launch.conditions": ["IfCondition"], "launch.events": ["matches_action"],
             "launch.substitutions": ["LaunchConfiguration", "PythonExpression"],
-            "launch_ros": [], "launch_ros.actions": ["Node"],
+            "launch_ros": [], "launch_ros.actions": ["Node", "LifecycleNode"],
+            "launch_ros.event_handlers": ["OnStateTransition"], "launch_ros.events": [],
+            "launch_ros.events.lifecycle": ["ChangeState"],
             "launch_ros.parameter_descriptions": ["ParameterValue"]}
     for name, members in mods.items():
         mod = types.ModuleType(name)
@@ -194,6 +201,11 @@ def test_launch_file_starts_known_nodes_with_declared_parameters_and_arguments(m
     from test.ros.test_params import NODES as NODE_CLASSES
 
     nodes = [n for n in _Recorder.made if isinstance(n, kinds["Node"])]
+    # the emulator is a managed node; its configure and activate events are in the launch
+    assert [n.kwargs["executable"] for n in nodes if isinstance(n, kinds["LifecycleNode"])] \
+        == ["emulator_node"]
+    events = [e.kwargs["event"] for e in _Recorder.made if isinstance(e, kinds["EmitEvent"])]
+    assert {e.kwargs["transition_id"] for e in events} == {1, 3}  # configure, activate
     assert {n.kwargs["executable"] for n in nodes} == {
         "emulator_node", "imu_node", "command_node", "recorder_node"}
     for n in nodes:
