@@ -18,9 +18,18 @@ attitude (its rate over ``j omega``) with the tilt that would sustain the vehicl
 force (``-f_x / g`` in pitch, ``f_y / g`` in roll): gain 1, phase 0 is a perfect cue in every
 test.
 
-Tests sharing no channel run at once: the rotation group (pitch, roll, yaw, heave drives:
-tests 1, 2, 3, 6, 7, 8) and the translation group (surge, sway: 4, 5, 9, 10) -- the chain is
-linear and decoupled between them, and products of simultaneous drives fall on 2 omega and 0.
+Tests sharing no channel run at once (:data:`GROUPS`): the rotation group (pitch, roll, yaw
+drives: tests 1, 2, 3, 7, 8) and the translation group (surge, sway, heave: 4, 5, 6, 9, 10) --
+the chain is linear and decoupled between them, and products of simultaneous drives fall on
+2 omega and 0.  Heave does not run beside the rotations: the Euler kinematics of three
+simultaneous rotations give the cabin a small pitch offset, which turns the heave channel's
+tiny low-frequency response into a false reading.  Where this departs from ICAO 9625:
+:data:`ICAO_DEPARTURES`.
+
+Words: a line is *checked* when its predicted gain is at least -20 dB (:data:`CHECK_GAIN`); a
+checked line *agrees* or not by one criterion (:meth:`OmctResult.criterion`); the OMCT passes
+when every checked line agrees and, with boundaries (:func:`load_boundaries`), every line they
+cover lies inside them (:attr:`OmctResult.ok`).  Phases are unwrapped (:class:`OmctLine`).
 
 Compute and plot are separate: :func:`reduce_run` -> :class:`OmctResult`; ``.plot_test()``,
 ``.plot_nichols()`` and :func:`write_report` draw.
@@ -63,6 +72,25 @@ Z95 = 1.959963984540054
 #: disagreeing) at most this often; each of its N checked lines is judged at FAMILY_ALPHA / N
 #: (Bonferroni), as one line in 20 of a right chain falls outside its own 95 % intervals.
 FAMILY_ALPHA = 0.05
+#: Where this OMCT departs from ICAO 9625's (docs/cueing.md; the report's header).
+ICAO_DEPARTURES = (
+    "Amplitudes are chosen per chain (the largest it allows: the platform within 15 % of "
+    "Table 1, the tilt within half its limits, at most 0.1 rad, 0.5 rad/s, 2 m/s²), not taken "
+    "from ICAO 9625's tables (not consulted): a linear chain's gain and phase do not depend on "
+    "them, a limited one's would.",
+    "Tests run in two groups, each group's drives at once at the same frequency (pitch, roll, "
+    "yaw; surge, sway, heave), not one test at a time: noise-free at 0.1-0.63 rad/s, roll "
+    "reads up to -0.05 dB and +0.24 deg off the prediction driven with pitch and yaw, "
+    "against -0.01 dB and +0.05 deg alone (the Euler kinematics of simultaneous rotations).",
+    "The check is the chain against its own closed-form prediction, with this project's "
+    "tolerance (0.5 dB and 3 deg beyond each line's interval); ICAO 9625's fidelity "
+    "boundaries are the user's (--boundaries), none ship.",
+    "Tests 7 and 8 equal tests 1 and 2 exactly here (the demo chain: ratio 1 within 3e-16): "
+    "the cabin IMU sits at the centre of rotation (no lever arm in the scenario), so the "
+    "cabin's specific force in a rotation test is its own gravity tilt.",
+    "The cabin's response is what its IMU reads (the sensor model, its noise and dynamics, "
+    "included), not the platform's pose at the pilot reference point.",
+)
 #: Points per decade of omega on which the prediction's phase is unwrapped (a step of 1.2 %:
 #: fine for a delay's phase and for modes damped down to 0.01).
 PHASE_GRID_PER_DECADE = 200
@@ -795,11 +823,12 @@ class OmctResult:
                 "ratios": {t.name: t.ratio for t in TESTS if t.name in self.lines}}
 
     # -- pictures (drawn by analysis/report helpers) ---------------------------------------
-    def plot_test(self, name: str, boundaries: Mapping | None = None, fig=None):
+    def plot_test(self, name: str, boundaries: Mapping | None = None, fig=None,
+                  legend: bool = True):
         from stewart_emulator.analysis.omct_report import plot_test
 
         t, lines = self.test(name)
-        return plot_test(t, lines, self.chain, boundaries, fig)
+        return plot_test(t, lines, self.chain, boundaries or self.boundaries, fig, legend)
 
     def plot_nichols(self, criterion=None, ax=None):
         from stewart_emulator.analysis.omct_report import plot_nichols_direct

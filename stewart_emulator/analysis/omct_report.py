@@ -13,15 +13,17 @@ Boundaries: a file the user supplies (none ship with the package), read by
 
 from __future__ import annotations
 
+import html
 import math
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
+
 from stewart_emulator.analysis.criterion import Criterion, load_criterion
 from stewart_emulator.analysis.omct import (  # noqa: F401  (load_boundaries: its old home)
     BOUND_KEYS, BoundCheck, check_bounds, load_boundaries)
-from stewart_emulator.analysis.report import html_table, plot_nichols, plt, write_html
+from stewart_emulator.analysis.report import html_table, plot_nichols, plt
 from stewart_emulator.analysis.types import DescribingFunction
 
 
@@ -32,8 +34,10 @@ def bounds_check(lines, bounds: Mapping | None) -> list[bool | None]:
     return [None if c is None else c.inside for c in checks]
 
 
-def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None):
-    """Bode view (omega in rad/s) of one test: measured lines, prediction, boundaries."""
+def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None,
+              legend: bool = True):
+    """Bode view (omega in rad/s) of one test: measured lines, prediction, boundaries
+    (``legend=False``: the page's grid says what is what once, :data:`GRID_KEY`)."""
     fig = fig or plt.figure(figsize=(8, 6))
     ax_g, ax_p = fig.subplots(2, 1, sharex=True)
     w = np.array([ln.omega_rad_s for ln in lines])
@@ -71,13 +75,15 @@ def plot_test(test, lines, chain, boundaries: Mapping | None = None, fig=None):
                     if k in b:
                         ax.semilogx(b["omega_rad_s"], b[k], color="0.5", ls="--", label=lab)
             lab = None
-    ax_g.set_ylabel("gain (dB)")
-    ax_p.set_ylabel("phase (deg, unwrapped)")
-    ax_p.set_xlabel("ω (rad/s)")
+    ax_g.set_ylabel("gain (dB)", fontsize=8)
+    ax_p.set_ylabel("phase (deg, unwrapped)", fontsize=8)
+    ax_p.set_xlabel("ω (rad/s)", fontsize=8)
     for ax in (ax_g, ax_p):
         ax.grid(True, which="both", alpha=0.3)
-    ax_g.legend(fontsize=8, loc="best")
-    fig.suptitle(f"OMCT test {test.label}: {test.ratio}", fontsize=10)
+        ax.tick_params(labelsize=7)
+    if legend:
+        ax_g.legend(fontsize=6, loc="best")
+    fig.suptitle(f"OMCT test {test.label}\n{test.ratio}", fontsize=8.5)
     fig.tight_layout()
     return fig
 
@@ -158,47 +164,114 @@ def _dash(v):
     return "-" if v is None else v
 
 
+#: The page's style: the per-test plots on a grid across the screen's width.
+CSS = ("body{font-family:sans-serif;max-width:1500px;margin:1em auto;padding:0 1em;color:#222}"
+       "table{border-collapse:collapse;margin:1em 0;font-size:85%}"
+       "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}"
+       "caption{font-weight:bold;text-align:left;padding:4px 0}img{max-width:100%}"
+       ".note{color:#555;font-size:90%;margin:.3em 0}ul.note{margin:.3em 0 .6em 1.2em;padding:0}"
+       ".verdict{font-size:110%;font-weight:bold;padding:.5em .8em;border-radius:4px}"
+       ".pass{background:#e3f4e1;border:1px solid #6a6}.fail{background:#fbe3e1;"
+       "border:1px solid #c55}"
+       ".grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(240px,1fr));gap:6px}"
+       "@media (min-width:1300px){.grid{grid-template-columns:repeat(5,1fr)}}"
+       ".grid figure{margin:0}.nichols{max-width:900px}")
+#: What the grid's plots show (their legend, once).
+GRID_KEY = ("orange line: the chain's prediction; filled dots: measured, checked lines with "
+            "95 % bars; open dots: measured lines not checked (predicted gain below -20 dB); "
+            "grey: the boundaries when given.  Gain in dB of the ratio in each title; phase in "
+            "deg, unwrapped.  Click a plot for its full size.")
+#: One per-test plot's size on the grid (inches, at :data:`DPI`).
+GRID_FIGSIZE, DPI = (3.8, 4.2), 110
+
+
+def _png(fig) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _img(d: Path, name: str, fig, cls: str = "") -> str:
+    import base64
+
+    data = _png(fig)
+    (d / f"{name}.png").write_bytes(data)
+    c = f" class='{cls}'" if cls else ""
+    return (f"<a href='{name}.png'><img{c} alt='{html.escape(name)}' "
+            f"src='data:image/png;base64,{base64.b64encode(data).decode()}'></a>")
+
+
 def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
                  criterion_path: str | Path | None = None,
                  notes: Sequence[str] = ()) -> Path:
-    """One self-contained HTML page: summary, per test a table and a Bode view, Nichols."""
-    from stewart_emulator.analysis.omct import TESTS
+    """One self-contained HTML page (``OUT/index.html``, the plots also as PNG beside it):
+    the verdict and the header (what ran, the criterion, the boundaries, the departures from
+    ICAO 9625), each test's gain and phase plot on one grid, the Nichols view of the direct
+    tests, then the tables (summary, each test's lines, the Nichols regions, the counters)."""
+    from stewart_emulator.analysis.omct import ICAO_DEPARTURES, TESTS
 
     if boundaries is not None:
         result = result.with_boundaries(boundaries)
     boundaries = result.boundaries
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
     crit = load_criterion(criterion_path)
-    summary = [{k: _dash(v) for k, v in row.items()} for row in result.summary()]
-    crit_words = result.criterion()
-    cap = f"Summary. One criterion: {crit_words}."
-    if boundaries:
-        cap += (" Boundaries: a covered line is inside when its measured gain and phase lie "
-                "within every bound at its frequency; a margin is positive inside (dB, deg).")
-    figs, tables = {}, [html_table(summary, cap)]
-    for t in TESTS:
-        if t.name not in result.lines:
-            continue
-        figs[f"test_{t.number}_{t.name.replace(' ', '').replace('>', '')}"] = result.plot_test(
-            t.name, boundaries)
-        tables.append(test_table(t, result.lines[t.name],
-                                 (boundaries or {}).get("tests", {}).get(t.name),
-                                 result.line_level(), "by the summary's criterion"))
-    ax, checks = result.plot_nichols(crit)
-    figs["nichols_direct_tests"] = ax.figure
-    tables.append(html_table([{"test": c.dof, "criterion": crit.name,
-                               "best region up to ω (rad/s)":
-                               2 * math.pi * c.max_freq_inside_hz} for c in checks],
-                             "Nichols view of the direct tests"))
-    if result.counters:
-        tables.append(html_table([{"counter": k, "value (count; _s: seconds)": v}
-                                  for k, v in sorted(result.counters.items())],
-                                 "What the nodes counted during the run"))
-    n = [result.verdict()] + [f"{k}: {v}" for k, v in result.meta.items()] + list(notes)
+
+    head = [f"<p class='verdict {'pass' if result.ok else 'fail'}'>"
+            f"{html.escape(result.verdict())}</p>"]
+    n = [f"{k}: {v}" for k, v in result.meta.items()] + list(notes)
     n.append(f"criterion {crit.name}{' (approximate boundaries)' if crit.approximation else ''}"
              f": {crit.source}")
     if boundaries:
         n.append(f"OMCT boundaries: {boundaries['name']} ({boundaries['source']})")
     else:
         n.append("no OMCT boundaries given (--boundaries FILE): none ship with the package")
-    return write_html(out_dir, "Objective motion cueing test of the whole chain", figs,
-                      tables, n)
+    head += [f"<p class='note'>{html.escape(x)}</p>" for x in n]
+    head.append("<p class='note'><b>Departures from ICAO 9625</b> (docs/cueing.md):</p>"
+                "<ul class='note'>" + "".join(f"<li>{html.escape(x)}</li>"
+                                              for x in ICAO_DEPARTURES) + "</ul>")
+
+    grid = []
+    for t in TESTS:
+        if t.name not in result.lines:
+            continue
+        fig = plt.figure(figsize=GRID_FIGSIZE)
+        result.plot_test(t.name, boundaries, fig, legend=False)
+        name = f"test_{t.number}_{t.name.replace(' ', '').replace('>', '')}"
+        grid.append(f"<figure>{_img(d, name, fig)}</figure>")
+    ax, checks = result.plot_nichols(crit)
+    body = head + ["<h2>Gain and phase per test</h2>",
+                   f"<p class='note'>{html.escape(GRID_KEY)}</p>",
+                   "<div class='grid'>" + "".join(grid) + "</div>",
+                   "<h2>Nichols view of the direct tests</h2>",
+                   _img(d, "nichols_direct_tests", ax.figure, "nichols"), "<h2>Tables</h2>"]
+
+    summary = [{k: _dash(v) for k, v in row.items()} for row in result.summary()]
+    cap = f"Summary. One criterion: {result.criterion()}."
+    if boundaries:
+        cap += (" Boundaries: a covered line is inside when its measured gain and phase lie "
+                "within every bound at its frequency; a margin is positive inside (dB, deg).")
+    body.append(html_table(summary, cap))
+    for t in TESTS:
+        if t.name in result.lines:
+            body.append(test_table(t, result.lines[t.name],
+                                   (boundaries or {}).get("tests", {}).get(t.name),
+                                   result.line_level(), "by the summary's criterion"))
+    body.append(html_table([{"test": c.dof, "criterion": crit.name,
+                             "best region up to ω (rad/s)":
+                             2 * math.pi * c.max_freq_inside_hz} for c in checks],
+                           "Nichols view of the direct tests"))
+    if result.counters:
+        body.append(html_table([{"counter": k, "value (count; _s: seconds)": v}
+                                for k, v in sorted(result.counters.items())],
+                               "What the nodes counted during the run"))
+    title = "Objective motion cueing test of the whole chain"
+    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{CSS}</style></head><body><h1>{html.escape(title)}</h1>"
+            f"{''.join(body)}</body></html>")
+    path = d / "index.html"
+    path.write_text(page)
+    return path
