@@ -657,8 +657,10 @@ def ros_context(domain_id: int | None = None, kind: str | None = None) -> Iterat
     """
     import rclpy
 
-    if domain_id is None and "ROS_DOMAIN_ID" in os.environ:
-        domain_id = int(os.environ["ROS_DOMAIN_ID"])
+    from stewart_emulator.ros.domain import check_domain_id, environment_domain_id
+
+    # refused here with one line (Fast DDS would refuse the participant: no report)
+    domain_id = environment_domain_id() if domain_id is None else check_domain_id(domain_id)
     configure_middleware()
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)

@@ -236,6 +236,13 @@ def run_node(factory: Callable[[], Node], args: Iterable[str] | None = None) -> 
         module = sys.modules.get(getattr(factory, "__module__", ""), None)
         print(usage(name, getattr(module, "__doc__", None), getattr(factory, "PARAMS", ())))
         return 0
+    from stewart_emulator.ros.domain import environment_domain_id
+
+    try:  # Fast DDS refuses a domain above 232 with no clear error: refused here in one line
+        environment_domain_id()
+    except StewartError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     stop = _StopOnSignal()
     configure_middleware()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

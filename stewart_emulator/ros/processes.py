@@ -113,7 +113,10 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
     the nodes were given.  Raises StewartError when a node does not start or the signal
     does not begin within ``discovery_timeout_s``.
     """
+    from stewart_emulator.ros.domain import check_domain_id, environment_domain_id
+
     bag = Path(bag)
+    domain_id = environment_domain_id() if domain_id is None else check_domain_id(domain_id)
     processes_budget(sc).check("the pipeline with one process per node")
     work = bag.parent / f"{bag.name}.nodes"
     work.mkdir(parents=True, exist_ok=True)
