@@ -427,3 +427,53 @@ def test_imu_obeys_one_platform_publisher():
         spin_for(ex, 0.3)
     assert imu.commander.name == "/emulator_node"
     assert imu.commander.ignored["/fake_platform"].messages >= 95
+
+
+def test_cueing_node_obeys_one_vehicle_publisher():
+    """cueing_node's vehicle input: a second node publishing vehicle motion is ignored and
+    named; the washout sees only the first."""
+    from sensor_msgs.msg import Imu
+
+    from stewart_emulator.ros.cueing_node import CueingNode
+
+    def imu(fz: float) -> Imu:
+        return cv.imu_to_msg(time.time(), np.r_[0.0, 0.0, fz], np.zeros(3),
+                             np.r_[0.0, 0.0, 0.0, 1.0], "vehicle_prp", 0.0, 0.0)
+
+    with ros_context() as (ctx, ex, add):
+        cue = add(CueingNode(context=ctx, parameter_overrides=p(rate_hz=RATE_HZ)))
+        sim = add(Node("flight_sim", context=ctx))
+        other = add(Node("other_sim", context=ctx))
+        pubs = [n.create_publisher(Imu, "/vehicle/imu", 1000) for n in (sim, other)]
+        assert spin_until(ex, lambda: all(q.get_subscription_count() for q in pubs), 10.0)
+        pubs[0].publish(imu(9.81))
+        spin_for(ex, 0.1)
+        for _ in range(100):
+            pubs[0].publish(imu(9.81))
+            pubs[1].publish(imu(20.0))  # a 1 g surge of heave: would be a strong cue
+            spin_for(ex, 0.005)
+        spin_for(ex, 0.2)
+        values = cue._diag_values()
+    assert cue.commander.name == "/flight_sim"
+    assert cue.commander.ignored["/other_sim"].messages == 100
+    assert "/other_sim: 100" in values["ignored_publishers"]
+    assert values["received"] == 101  # the washout's input: the commander's samples only
+
+
+def test_without_publisher_identity_two_publishers_are_refused_not_mixed():
+    """Under rclpy's own executor no GID comes with a message: while two nodes publish
+    setpoints the emulator takes none (ERROR), and takes them again once one is left."""
+    with ros_context(kind="single") as (ctx, ex, add):
+        emu = add(EmulatorNode(context=ctx, parameter_overrides=p(rate_hz=RATE_HZ)))
+        a = add(Holder(ctx, "holder_a", 0.02))
+        add(Holder(ctx, "holder_b", -0.03))
+        assert spin_until(ex, lambda: emu.motion.engaged, 15.0)
+        spin_for(ex, 1.0)
+        assert emu.commander.ambiguous > 50 and emu.emulator.guard.accepted == 0
+        assert emu._diag_level()[0] == 2
+        assert abs(emu.emulator._last.pos[2]) < 1e-12  # neutral: nothing taken
+        ex.remove_node(a)
+        a.destroy_node()
+        spin_for(ex, 1.5)
+        assert emu.emulator.guard.accepted > 50
+        assert abs(emu.emulator._last.pos[2] + 0.03) < 2e-3  # the one left
