@@ -42,7 +42,9 @@ setup(
     extras_require={"test": ["pytest", "pytest-xdist", "colcon-core", "colcon-ros",
                              "colcon-python-setup-py",
                              "colcon-package-information", "colcon-recursive-crawl",
-                             "colcon-parallel-executor", "ros-jazzy-ament-index-python"]},
+                             "colcon-parallel-executor", "ros-jazzy-ament-index-python"],
+                    # "flight": JSBSim for flight_node and `stewart-emulator fly`
+                    "flight": ["jsbsim"]},
     zip_safe=False,
     maintainer="stewart_emulator maintainers",
     maintainer_email="stewart-emulator@example.org",
@@ -57,6 +59,7 @@ setup(
             "recorder_node = stewart_emulator.ros.recorder_node:main",
             "player_node = stewart_emulator.ros.player_node:main",
             "cueing_node = stewart_emulator.ros.cueing_node:main",
+            "flight_node = stewart_emulator.ros.flight_node:main",
             "stewart-emulator = stewart_emulator.cli.main:main",
         ],
     },

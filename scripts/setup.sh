@@ -9,6 +9,6 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
-.venv/bin/python -m pip install --quiet -c constraints.txt '.[test]' 2>&1 \
+.venv/bin/python -m pip install --quiet -c constraints.txt '.[test,flight]' 2>&1 \
   | grep -v -E "is ignored|neither a file" || true
 .venv/bin/python -c "import rclpy, stewart_emulator" || { echo "install failed" >&2; exit 1; }

@@ -29,7 +29,7 @@ pytestmark = pytest.mark.realtime
 REPO = Path(__file__).resolve().parents[1]
 PKG = "stewart_emulator"
 NODES = ("command_node", "emulator_node", "imu_node", "analyser_node", "recorder_node",
-         "player_node")
+         "player_node", "flight_node")
 MODEL_NAME = "mpi-reduced-fb5"  # config/models/mpi_reduced_fb5.yaml, read from the share
 #: What a colcon build of the package needs from the source tree (setup.py's data_files).
 SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", PKG, "config", "launch",

@@ -39,6 +39,38 @@ def aerospace_vector_to_rep103(v: np.ndarray) -> np.ndarray:
     return np.asarray(v, dtype=float) * _AERO_SIGNS[:3]
 
 
+# -- a flight model's axes and units (JSBSim: body FRD, local NED, feet) -------------------
+#: Feet to metres (exact, international foot); knots to m/s (exact, 1852 m per hour).
+FT_TO_M = 0.3048
+KNOT_TO_M_S = 1852.0 / 3600.0
+
+
+def frd_to_flu_scalar(x: float, y: float, z: float, scale: float = 1.0
+                      ) -> tuple[float, float, float]:
+    """A body-axis vector from FRD (x fwd, y right, z down) to FLU (REP-103 body axes),
+    times ``scale`` (e.g. :data:`FT_TO_M`): ``(s x, -s y, -s z)``.  The same rotation of pi
+    about x as :func:`aerospace_vector_to_rep103`, in floats; body rates ``p, q, r`` map to
+    ``p, -q, -r`` by it as well (a right-hand rotation about -y is one about y reversed)."""
+    return scale * x, -scale * y, -scale * z
+
+
+def ned_frd_euler_to_rep103(phi: float, theta: float, psi: float
+                            ) -> tuple[float, float, float]:
+    """Aerospace Euler angles (rad; the FRD body in the local NED frame, Z-Y-X: heading
+    ``psi`` from north towards east, pitch ``theta`` nose up, bank ``phi`` right wing down)
+    -> REP-103 ``roll, pitch, yaw`` of the FLU body in the local ENU frame (this module's
+    ``Rz(yaw) Ry(pitch) Rx(roll)``): ``(phi, -theta, pi/2 - psi)``, yaw wrapped to (-pi, pi].
+
+    From ``R_enu_flu = T R_ned_frd(phi, theta, psi) D`` with ``T`` the NED->ENU swap
+    ``[[0, 1, 0], [1, 0, 0], [0, 0, -1]]`` and ``D = diag(1, -1, -1)``; a test checks the
+    matrices.  Roll and pitch do not depend on the heading's origin (the cueing node uses
+    only them); a level aircraft heading north has yaw +pi/2 (ENU x is east).
+    """
+    yaw = math.pi / 2 - psi
+    yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+    return phi, -theta, yaw
+
+
 def euler_to_quat(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Quaternions (..., 4) as ``x, y, z, w`` from Z-Y-X Euler angles (rad)."""
     cr, sr = np.cos(np.asarray(roll) / 2), np.sin(np.asarray(roll) / 2)
