@@ -151,6 +151,11 @@ class FlightNode(Node):
             return None
         return self.signal_start_s + self.flight.steps / self.rate_hz
 
+    @property
+    def data_rate_hz(self) -> float:
+        """The rate the flight data is published at (Hz): every n-th step's."""
+        return self.rate_hz / self._data_every
+
     def summary(self) -> str:
         steps = max(self.flight.steps, 1)
         return (f"published {self.published} vehicle samples and {self.data_published} flight "
