@@ -64,6 +64,8 @@ def signals_from_series(inp, out, dof: str | None, meta: dict | None = None):
     from stewart_emulator.analysis.describing import dof_signal, most_excited_dof
 
     dof = dof or most_excited_dof(inp)
+    if len(inp):  # the output before the first input is no part of the measurement
+        out = out.since(float(inp.t_s[0]))
     t_in, x_in, d_in = dof_signal(inp, dof)
     t_out, x_out, d_out = dof_signal(out, dof)
     meta = {**(meta or {}), "input_topic": inp.topic, "output_topic": out.topic,

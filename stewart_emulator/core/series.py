@@ -56,6 +56,18 @@ class TimeSeries:
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
 
+    def since(self, t0_s: float) -> "TimeSeries":
+        """The samples stamped at or after ``t0_s`` (the whole series when all are).
+
+        A recording's outputs before its first setpoint are not part of the measurement:
+        the motion base rose from settled before it took its commander's setpoints
+        (docs/operation.md), and a model's prediction starts at rest at the first setpoint.
+        """
+        if self.t_s.shape[0] == 0 or self.t_s[0] >= t0_s:
+            return self
+        return TimeSeries(self.t_s[self.t_s >= t0_s], self.values[self.t_s >= t0_s],
+                          self.fields, self.topic)
+
     def window(self, t0_s: float, t1_s: float) -> "TimeSeries":
         m = (self.t_s >= t0_s) & (self.t_s <= t1_s)
         return TimeSeries(self.t_s[m], self.values[m], self.fields, self.topic)

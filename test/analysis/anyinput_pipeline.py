@@ -99,6 +99,8 @@ def complete(bag: Path, signal_end_s: float, duration_s: float) -> bool:
     recorder that fell behind on a loaded machine loses the end of the run when it closes)
     with one sample per tick, no more (another pipeline's messages on the same domain)."""
     sp, imu = series(bag)
+    # from the first setpoint on: the IMU measures the motion base's rise before it
+    imu = imu.window(sp.t_s[0], float("inf"))
     for x in (sp, imu):
         if x.t_s.size < 2 or x.t_s[-1] - sp.t_s[0] < signal_end_s - 0.05:
             return False

@@ -163,6 +163,8 @@ def compensate(setpoint: TimeSeries, pose: TimeSeries, imu: TimeSeries, target: 
     if not (gain_limit_db > 0 and math.isfinite(gain_limit_db)):
         raise ConfigError(f"gain limit must be a positive number of dB, got {gain_limit_db}")
     dofs = list(dofs) if dofs else excited_dofs(setpoint)
+    if len(setpoint):  # the motion base's rise before the first setpoint: not measured
+        pose, imu = pose.since(float(setpoint.t_s[0])), imu.since(float(setpoint.t_s[0]))
     if not dofs:
         raise CompensationError("the setpoint drives no DOF")
     results: dict[str, DofResult] = {}
