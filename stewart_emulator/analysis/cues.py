@@ -335,16 +335,28 @@ def vehicle_inputs(vehicle: TimeSeries, t_s: np.ndarray, timeout_s: float = 0.5
     return out, ~rest
 
 
-def washout_tilt(washout: WashoutConfig, vehicle: TimeSeries, setpoint: TimeSeries
-                 ) -> tuple[np.ndarray, np.ndarray]:
+#: Ticks the cueing node may have stepped past the vehicle's first stamp, with the vehicle
+#: at rest, before that first sample reached it (its grid is not held back before any
+#: sample has arrived); the re-run tries each and keeps the one the setpoints agree with.
+MAX_REST_TICKS = 10
+
+
+def washout_tilt(washout: WashoutConfig, vehicle: TimeSeries, setpoint: TimeSeries,
+                 rest_ticks: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """The washout re-run on the recorded vehicle samples at the recorded setpoints' stamps
-    (one tick each): ``(tilt (m, 2) pitch, roll in rad, pose (m, 6))``."""
+    (one tick each): ``(tilt (m, 2) pitch, roll in rad, pose (m, 6))``; the first
+    ``rest_ticks`` ticks at or after the vehicle's first stamp see the vehicle at rest (the
+    cueing node had not received it yet)."""
     t = setpoint.t_s
     if t.size < 3:
         raise AnalysisError("too few setpoints to re-run the washout")
     rate = 1.0 / float(np.median(np.diff(t)))
     wo = Washout(washout, 1.0 / rate)
     x, att = vehicle_inputs(vehicle, t)
+    if rest_ticks:
+        first = int(np.searchsorted(t, vehicle.t_s[0]))
+        x[first:first + rest_ticks] = [0.0, 0.0, GRAVITY_M_S2, 0.0, 0.0, 0.0, 0.0, 0.0]
+        att[first:first + rest_ticks] = False
     tilt, pose = np.empty((t.size, 2)), np.empty((t.size, 6))
     for i in range(t.size):
         pose[i] = wo.step(x[i, 0:3], x[i, 3:6], x[i, 6:8] if att[i] else None)
@@ -358,9 +370,16 @@ def tilt_cue(window: tuple[float, float], thresholds: Thresholds, *,
     """The tilt over the window: from the washout re-run when a preset and the setpoints
     are at hand, else the platform's roll and pitch (tilt and rotation cues together)."""
     if washout is not None and setpoint is not None:
-        tilt, sim = washout_tilt(washout, vehicle, setpoint)
         rec = np.column_stack([setpoint.column(d) for d in DOFS])
-        resim = float(np.max(np.abs(sim - rec)))
+        best = None
+        for k in range(MAX_REST_TICKS + 1):  # when did the first sample reach the node?
+            tilt_k, sim = washout_tilt(washout, vehicle, setpoint, rest_ticks=k)
+            err = float(np.max(np.abs(sim - rec)))
+            if best is None or err < best[0]:
+                best = (err, tilt_k)
+            if err < 1e-6:
+                break
+        resim, tilt = best
         t = setpoint.t_s
         source = f"washout {washout.name} re-run on the vehicle samples"
     elif pose is not None:

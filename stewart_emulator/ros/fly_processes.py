@@ -21,13 +21,12 @@ from pathlib import Path
 import yaml
 
 import stewart_emulator
-from stewart_emulator.core.flight import FlightConfig
+from stewart_emulator.core.flight import Flight, FlightConfig
 from stewart_emulator.core.scenario import Scenario
 from stewart_emulator.errors import StewartError
-from stewart_emulator.ros.budget import processes_budget
 from stewart_emulator.ros.executors import MIDDLEWARE_ENV
 from stewart_emulator.ros.fly_runner import (
-    ENGAGE_S, FLIGHT_RECORDED, HOLD_S, FlightRun, _account_data, flight_step_s)
+    ENGAGE_S, FLIGHT_RECORDED, HOLD_S, FlightRun, _account_data, flight_budget, flight_step_s)
 from stewart_emulator.ros.processes import _Watch, _int, _last_line, _number, _stop, process_cpu_s
 from stewart_emulator.ros.runner import RECORDED, RunResult, _account
 
@@ -79,8 +78,12 @@ def run_flight_processes(sc: Scenario, flight: FlightConfig, bag: str | Path, *,
                          progress=None) -> FlightRun:
     """:func:`~stewart_emulator.ros.fly_runner.run_flight` with one process per node."""
     bag = Path(bag)
-    processes_budget(sc).check("the flight's pipeline with one process per node")
     hot_s, step_s = flight_step_s(flight)
+    probe = Flight(flight)
+    rate_flight = probe.rate_hz
+    probe.close()
+    budget = flight_budget(sc, step_s, rate_flight, processes=True)
+    budget.check("the flight's pipeline with one process per node")
     work = bag.parent / f"{bag.name}.nodes"
     work.mkdir(parents=True, exist_ok=True)
     args = _args(sc, flight, bag, work, hold_s, data_rate_hz)
@@ -122,7 +125,8 @@ def run_flight_processes(sc: Scenario, flight: FlightConfig, bag: str | Path, *,
                 p.kill()
         watch.close()
     cpu = {n: round((cpu1[n] - cpu0[n]) / max(t1 - t0, 1e-9), 4) for n in cpu0}
-    return _result(sc, bag, watch, at_finish, wall, cpu, (hot_s, step_s), hold_s, flight)
+    return _result(sc, bag, watch, at_finish, wall, cpu, (hot_s, step_s), hold_s, flight,
+                   budget.describe())
 
 
 class _FlightWatch(_Watch):
@@ -168,7 +172,8 @@ def _wait(watch, procs, work: Path, timeout_s: float, what: str, done, progress=
 
 
 def _result(sc: Scenario, bag: Path, watch: _Watch, at_finish: dict, wall: float, cpu: dict,
-            cost: tuple[float, float], hold_s: float, flight: FlightConfig) -> FlightRun:
+            cost: tuple[float, float], hold_s: float, flight: FlightConfig,
+            budget: str) -> FlightRun:
     v = {n: watch.values.get(n, {}) for n in NODES}
     fl, rec = v["flight_node"], v["recorder_node"]
     start = float(fl.get("signal_start_s", "nan"))
@@ -215,4 +220,4 @@ def _result(sc: Scenario, bag: Path, watch: _Watch, at_finish: dict, wall: float
                           "hold_s": float(hold_s), "config": flight.to_dict()})
     return FlightRun(res, flight_values, {k: _number(x) for k, x in
                                           at_finish["cueing_node"].items()},
-                     "one process per node")
+                     budget)

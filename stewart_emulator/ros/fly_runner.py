@@ -80,11 +80,15 @@ def flight_step_s(cfg: FlightConfig, n: int = 120, paced: int = 24) -> tuple[flo
     return hot, (sorted(costs)[len(costs) // 2] if costs else hot)
 
 
-def flight_budget(sc: Scenario, step_s: float, flight_rate_hz: float) -> Budget:
-    """The in-process pipeline's budget (:func:`pipeline_budget`, the cueing node in the
-    command node's place) with the flight node's work added: its JSBSim step and its two
-    message events (a timer, one sample) at its own rate, per emulator tick."""
-    b = pipeline_budget(sc)
+def flight_budget(sc: Scenario, step_s: float, flight_rate_hz: float,
+                  processes: bool = False) -> Budget:
+    """The pipeline's budget (:func:`pipeline_budget`, or ``processes_budget`` for one
+    process per node; the cueing node in the command node's place) with the flight node's
+    work added: its JSBSim step and its two message events (a timer, one sample) at its own
+    rate, per emulator tick."""
+    from stewart_emulator.ros.budget import processes_budget
+
+    b = processes_budget(sc) if processes else pipeline_budget(sc)
     per_tick = flight_rate_hz / float(sc.rate_hz)
     return dataclasses.replace(b, work_s={**b.work_s, "flight": step_s * per_tick},
                                events=b.events + 2.0 * per_tick)
