@@ -139,7 +139,9 @@ def test_every_node_stops_cleanly_on_sigint_and_sigterm_under_traffic(tmp_path):
                     probe.handled(ns, node, 50) for ns in sets for node in TRAFFIC)
 
             assert spin_until(ex, lambda: flowing() or any(
-                p.poll() is not None for p in procs.values()), 90.0), (probe.got, probe.diag)
+                p.poll() is not None for p in procs.values()), 90.0), (
+                {k: v for k, v in probe.got.items() if v < 50},
+                [(ns, n) for ns in sets for n in TRAFFIC if not probe.handled(ns, n, 50)])
             assert not {k: p.returncode for k, p in procs.items() if p.poll() is not None}
             spin_for(ex, 0.5)  # traffic through every node
             before = dict(probe.got)
