@@ -18,7 +18,7 @@ from stewart_emulator.errors import ConfigError
 COMMAND = "bench"
 HELP = "run the benchmark suite (figures beside baselines measured in the same run)"
 AREAS = ("core", "full", "analysis", "diagnose", "ros", "soak", "soak_procs", "campaign",
-         "cueing", "omct")
+         "cueing", "omct", "flight")
 DEFAULT_AREAS = ("core", "full", "analysis", "diagnose", "ros", "cueing")
 
 

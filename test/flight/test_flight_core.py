@@ -171,3 +171,12 @@ def test_bad_inputs_are_one_clear_error(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "jsbsim", None)
     with pytest.raises(FlightError, match=r"pip install '\.\[flight\]'"):
         Flight(FlightConfig("c1723"))
+
+
+def test_jsbsim_step_cost_back_to_back_and_paced():
+    from stewart_emulator.bench.flight import jsbsim_step_us
+
+    hot, paced, rate = jsbsim_step_us(240, 12)
+    assert rate == pytest.approx(120.0)
+    # a step is well inside a 120 Hz period either way (8333 us), on a loaded machine too
+    assert 0 < hot < 2000 and 0 < paced < 4000

@@ -1,0 +1,50 @@
+"""``stewart-emulator fly`` and ``cues`` at the edges: the shipped scripts listed, a bad
+script or flight file one line and exit 2 before anything runs, ``cues`` on a bag without a
+vehicle input one line and exit 2."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("jsbsim")
+
+from stewart_emulator.cli.main import main  # noqa: E402
+from stewart_emulator.io.bag import BagWriter  # noqa: E402
+
+
+def test_list_names_the_shipped_scripts(capsys):
+    assert main(["fly", "--list"]) == 0
+    names = capsys.readouterr().out.split()
+    assert {"c1723", "737_cruise_steady_turn", "rudder_kick"} <= set(names)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["no_such_script"], "no JSBSim script"),
+    (["c1723", "--aircraft", "no_such_plane"], "no JSBSim aircraft"),
+    (["rudder_kick", "--start-s", "30"], "beyond the end"),
+    (["c1723", "--cueing", "no_such_preset"], "no_such_preset"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, words):
+    assert main(["fly", *argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert words in err[-1] and err[-1].startswith("stewart-emulator fly: error:")
+    assert not (tmp_path / "out" / "bag").exists()
+
+
+def test_a_flight_file_needs_its_flight_mapping(tmp_path, capsys):
+    bad = tmp_path / "f.yaml"
+    bad.write_text("model: models/mpi_reduced_fb5.yaml\n")
+    assert main(["fly", str(bad), "--out", str(tmp_path / "out")]) == 2
+    assert "flight:" in capsys.readouterr().err
+
+
+def test_cues_needs_a_vehicle_input(tmp_path, capsys):
+    bag = tmp_path / "bag"
+    stamps = 1_700_000_000_000_000_000 + np.arange(20, dtype=np.int64) * 10_000_000
+    with BagWriter(bag) as w:
+        w.write_series("/stewart/setpoint", "geometry_msgs/msg/PoseStamped", stamps,
+                       np.zeros((20, 6)), "platform_neutral")
+    assert main(["cues", str(bag)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "/vehicle/imu" in err[0]
