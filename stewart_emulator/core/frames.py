@@ -15,6 +15,10 @@ import math
 import numpy as np
 
 GRAVITY_M_S2 = 9.81
+#: Standard gravity (m/s^2, exact by definition: CGPM 1901), the ``g`` of a lab's
+#: accelerometer log (``bag import``'s unit ``g``); :data:`GRAVITY_M_S2` is the tool's own
+#: 9.81, the value the pipeline adds and the analysis removes (unit ``g_9.81``).
+STANDARD_GRAVITY_M_S2 = 9.80665
 
 #: Sign flips between aerospace (x fwd, y right, z down) and REP-103 (x fwd, y left, z up):
 #: rotation of pi about x maps y -> -y and z -> -z, so sway, heave, pitch and yaw flip sign.
