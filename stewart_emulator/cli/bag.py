@@ -5,9 +5,10 @@
 * ``bag recover IN OUT [--json OUT]``: rewrite a truncated or footer-less MCAP recording (a
   killed recorder) as a complete rosbag2 bag that rosbags, ``ros2 bag`` and Foxglove open;
   says what was recovered and what was lost.  Never overwrites IN or an existing OUT.
-* ``bag import FILE --map MAP.yaml OUT [--json OUT]``: a lab's CSV, Parquet, HDF5 or MATLAB
-  log as a rosbag2 MCAP bag with the standard setpoint and IMU messages, through a column map
-  (docs/import.md); all or nothing.
+* ``bag import FILE --map MAP.yaml OUT [--start TIME] [--strict] [--json OUT]``: a lab's
+  CSV, Parquet, HDF5 or MATLAB log as a rosbag2 MCAP bag with the standard setpoint and IMU
+  messages, through a column map (docs/import.md); the source, its SHA-256, the map and the
+  tool's version in the bag's metadata; all or nothing.
 """
 
 from __future__ import annotations
@@ -50,6 +51,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     imp.add_argument("--map", required=True, metavar="MAP.yaml", help="the column map "
                      "(example: config/maps/)")
     imp.add_argument("output", metavar="OUT", help="bag directory to create (must not exist)")
+    imp.add_argument("--start", metavar="TIME", help="time 0 of the log's time column: ISO "
+                     "8601 (2026-12-01T08:00:00+01:00; without a zone in the map's time.zone, "
+                     "default UTC) or integer ns since the epoch; over the map's time.start")
+    imp.add_argument("--strict", action="store_true", help="refuse a log that ends early "
+                     "(exit 2) instead of reading its whole rows")
     imp.add_argument("--json", metavar="REPORT", help="write what was imported as JSON "
                      "('-': stdout)")
     imp.set_defaults(_bag_run=_import)
@@ -76,7 +82,10 @@ def _recover(args: argparse.Namespace) -> int:
 def _import(args: argparse.Namespace) -> int:
     from stewart_emulator.io.importer import ColumnMap, import_log
 
-    res = import_log(args.input, ColumnMap.load(args.map), args.output)
+    res = import_log(args.input, ColumnMap.load(args.map), args.output, start=args.start,
+                     strict=args.strict)
+    for line in res.warnings():
+        print(f"warning: {line}", file=sys.stderr)
     print(res.text(), file=sys.stderr)
     write_json(res.to_json(), args.json)
     return 0

@@ -9,473 +9,52 @@ reads:
 * ``/stewart/setpoint``: ``geometry_msgs/msg/PoseStamped`` in ``platform_neutral`` (REP-103,
   m and rad, Z-Y-X Euler angles as quaternion);
 * ``/stewart/imu/data``: ``sensor_msgs/msg/Imu`` in the sensor frame: specific force (m/s^2,
-  +9.81 on z at rest), body rate (rad/s), attitude when logged (else identity with
+  +g on z at rest), body rate (rad/s), attitude when logged (else identity with
   ``orientation_covariance[0] = -1``, unknown, as the pipeline's IMU node marks it);
 * optionally ``/stewart/platform/pose`` (a measured pose), like the setpoint.
 
-Tables are read with the ecosystem's readers -- pandas (CSV; Parquet through pyarrow), h5py
-(HDF5 and MATLAB v7.3) and :func:`scipy.io.loadmat` (MATLAB v5) -- and written with the
-project's :class:`~stewart_emulator.io.bag.BagWriter` and CDR encoder.  Axis conventions go
-through :mod:`stewart_emulator.core.frames` only.
+Time: integer ns stamps, exact from integer and text columns (:mod:`.log_times`); a column that
+counts from the run's start gets its start from ``--start``, the map, or a header line or the
+file name by a pattern in the map.  The bag's ``metadata.yaml`` records where it came from
+(:mod:`.provenance`: the source file and its SHA-256, the map, the tool's version).
+
+Tables are read with the ecosystem's readers (:mod:`.log_readers`: pandas for CSV, pyarrow
+for Parquet, h5py for HDF5 and MATLAB v7.3, :func:`scipy.io.loadmat` for MATLAB v5) and
+written with the project's :class:`~stewart_emulator.io.bag.BagWriter` and CDR encoder.  Axis
+conventions go through :mod:`stewart_emulator.core.frames` only; the map is
+:mod:`.column_map`'s.
 
 A bad map raises :class:`~stewart_emulator.errors.ConfigError` naming the key; a bad log
 :class:`~stewart_emulator.errors.LogFormatError` naming the column or the row (rows count from
 1, the first data row).  The bag is written into a temporary directory beside ``OUT`` and
-renamed at the end: on any error nothing is left.
+renamed at the end: on any error nothing is left.  A CSV whose last line is cut short is
+read to its last whole row and says so in one line (:attr:`ImportResult.ends_early`;
+``strict`` refuses it); a binary file that ends early is refused in one line.
 """
 
 from __future__ import annotations
 
-import math
 import shutil
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from stewart_emulator.core.dofs import DOFS, dof_index, is_rotation
+from stewart_emulator.core.dofs import dof_index
 from stewart_emulator.core.frames import (GRAVITY_M_S2, aerospace_to_rep103,
                                           aerospace_vector_to_rep103, euler_to_quat,
                                           quat_to_euler)
 from stewart_emulator.core.series import NS_PER_S
 from stewart_emulator.errors import BagFormatError, ConfigError, LogFormatError
-
-#: File formats by extension (``format:`` in the map overrides).
-FORMATS = {".csv": "csv", ".txt": "csv", ".tsv": "csv", ".parquet": "parquet",
-           ".pq": "parquet", ".h5": "hdf5", ".hdf5": "hdf5", ".hdf": "hdf5", ".mat": "mat"}
-#: Nanoseconds per unit of the time column.
-TIME_UNITS_NS = {"s": NS_PER_S, "ms": 1_000_000, "us": 1_000, "ns": 1}
-LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
-ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
-#: ``g`` is the tool's gravity (:data:`~stewart_emulator.core.frames.GRAVITY_M_S2`), the one
-#: the analysis removes, so that a sensor at rest reading 1 g is at rest here too.
-ACCEL_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": GRAVITY_M_S2}
-RATE_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
-UNITLESS = {"1": 1.0}
-AXES = ("rep103", "aerospace")
-
-POSE_MSG = "geometry_msgs/msg/PoseStamped"
-IMU_MSG = "sensor_msgs/msg/Imu"
-IMU_ACCEL = ("accel_x", "accel_y", "accel_z")
-IMU_RATE = ("rate_x", "rate_y", "rate_z")
-IMU_EULER = ("roll", "pitch", "yaw")
-IMU_QUAT = ("qx", "qy", "qz", "qw")
-
-
-def _field_units(stream_kind: str, name: str) -> dict[str, float] | None:
-    """The units a field may be logged in (None: not a field of that stream)."""
-    if stream_kind == "pose":
-        if name not in DOFS:
-            return None
-        return ANGLE_UNITS if is_rotation(name) else LENGTH_UNITS
-    return {**{f: ACCEL_UNITS for f in IMU_ACCEL}, **{f: RATE_UNITS for f in IMU_RATE},
-            **{f: ANGLE_UNITS for f in IMU_EULER}, **{f: UNITLESS for f in IMU_QUAT}
-            }.get(name)
-
-
-def _fields(stream_kind: str) -> tuple[str, ...]:
-    return DOFS if stream_kind == "pose" else IMU_ACCEL + IMU_RATE + IMU_EULER + IMU_QUAT
-
-
-#: The streams a map may name: kind, default topic, default frame id.
-STREAMS = {"setpoint": ("pose", "/stewart/setpoint", "platform_neutral"),
-           "pose": ("pose", "/stewart/platform/pose", "platform_neutral"),
-           "imu": ("imu", "/stewart/imu/data", "imu_link")}
-
-
-# --- the map ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ColumnSpec:
-    """One logged column and the message field it fills.
-
-    Attributes
-    ----------
-    field : the field (``heave``, ``pitch``, ``accel_z``, ``rate_y``, ``roll``, ``qw`` ...).
-    column : the column's name in the log.
-    unit : its unit as logged (``mm``, ``deg``, ``g``, ``deg/s`` ...).
-    factor : SI value per logged value: the unit's factor times ``sign`` times ``scale``.
-    """
-
-    field: str
-    column: str
-    unit: str
-    factor: float
-
-
-@dataclass(frozen=True)
-class TimeSpec:
-    """The time column: ``column``, ``unit`` (``s``, ``ms``, ``us``, ``ns``; ignored for a
-    datetime column) and ``start_ns``, the epoch (ns since 1970, UTC) of time 0 (0 when the
-    column holds absolute times)."""
-
-    column: str
-    unit: str = "s"
-    start_ns: int = 0
-
-
-@dataclass(frozen=True)
-class StreamMap:
-    """One message stream of the bag: which columns, in which axes, on which topic."""
-
-    name: str
-    kind: str
-    topic: str
-    frame_id: str
-    axes: str
-    columns: tuple[ColumnSpec, ...]
-    time: TimeSpec | None = None
-    gravity: str = "included"
-
-    def spec(self, name: str) -> ColumnSpec | None:
-        return next((c for c in self.columns if c.field == name), None)
-
-
-@dataclass(frozen=True)
-class ColumnMap:
-    """A column map (``bag import --map``): see docs/import.md for the YAML.
-
-    Attributes
-    ----------
-    time : the time column (a stream may name its own).
-    streams : ``setpoint`` (required), then ``imu`` and/or ``pose``.
-    format : ``csv``, ``parquet``, ``hdf5`` or ``mat``; None: from the file's extension.
-    table : HDF5 group or compound dataset, or MATLAB struct variable (``a.b`` for nested
-        ones) holding the columns; None: the file's root.
-    csv : pandas ``read_csv`` options the map may set (``delimiter``, ``comment``,
-        ``skiprows``, ``decimal``).
-    source : where the map came from (for messages).
-    """
-
-    time: TimeSpec
-    streams: tuple[StreamMap, ...]
-    format: str | None = None
-    table: str | None = None
-    csv: tuple[tuple[str, Any], ...] = field(default=(("comment", "#"),))
-    source: str = "map"
-
-    @classmethod
-    def load(cls, path: str | Path) -> "ColumnMap":
-        """Read a map YAML; ConfigError naming the key when it is not a valid map."""
-        p = Path(path)
-        try:
-            doc = yaml.safe_load(p.read_text())
-        except yaml.YAMLError as err:
-            raise ConfigError(f"map {p}: not valid YAML ({str(err).splitlines()[0]})") from err
-        return cls.from_dict(doc, str(p))
-
-    @classmethod
-    def from_dict(cls, doc: Any, source: str = "map") -> "ColumnMap":
-        return _parse_map(doc, source)
-
-    def stream(self, name: str) -> StreamMap | None:
-        return next((s for s in self.streams if s.name == name), None)
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        """Every log column the map reads (time columns first)."""
-        out = [self.time.column] + [s.time.column for s in self.streams if s.time]
-        out += [c.column for s in self.streams for c in s.columns]
-        return tuple(dict.fromkeys(out))
-
-
-_TOP_KEYS = ("format", "table", "time", "csv", *STREAMS)
-_STREAM_KEYS = ("columns", "axes", "frame_id", "topic", "time", "gravity")
-_COLUMN_KEYS = ("column", "unit", "sign", "scale")
-_CSV_KEYS = ("delimiter", "comment", "skiprows", "decimal")
-
-
-def _bad(source: str, where: str, what: str) -> ConfigError:
-    return ConfigError(f"map {source}: {where}: {what}")
-
-
-def _mapping(source: str, where: str, x: Any, known: tuple[str, ...]) -> dict:
-    if not isinstance(x, dict):
-        raise _bad(source, where, f"must be a mapping, got {type(x).__name__}")
-    for k in x:
-        if k not in known:
-            raise _bad(source, where, f"unknown key {k!r} (known: {', '.join(known)})")
-    return x
-
-
-def _parse_map(doc: Any, source: str) -> ColumnMap:
-    d = _mapping(source, "top level", doc, _TOP_KEYS)
-    fmt = d.get("format")
-    if fmt is not None and fmt not in set(FORMATS.values()):
-        raise _bad(source, "format", f"{fmt!r} is not one of csv, parquet, hdf5, mat")
-    if "time" not in d:
-        raise _bad(source, "top level", "no 'time' (the time column and its unit)")
-    time = _parse_time(source, "time", d["time"])
-    if "setpoint" not in d:
-        raise _bad(source, "top level", "no 'setpoint' (the commanded DOFs' columns)")
-    if "imu" not in d and "pose" not in d:
-        raise _bad(source, "top level", "no output: 'imu' (the sensor's columns) or 'pose'")
-    streams = tuple(_parse_stream(source, name, d[name]) for name in STREAMS if name in d)
-    csv = _mapping(source, "csv", d.get("csv", {}), _CSV_KEYS)
-    csv = {"comment": "#", **csv}
-    table = d.get("table")
-    if table is not None and not isinstance(table, str):
-        raise _bad(source, "table", "must be a name or path string")
-    return ColumnMap(time, streams, fmt, table, tuple(sorted(csv.items())), source)
-
-
-def _start_ns(source: str, where: str, x: Any) -> int:
-    if x is None:
-        return 0
-    if isinstance(x, bool):
-        raise _bad(source, where, "must be an ISO 8601 time or integer nanoseconds")
-    if isinstance(x, int):
-        return x
-    if isinstance(x, str):
-        try:
-            x = datetime.fromisoformat(x)
-        except ValueError as err:
-            raise _bad(source, where, f"{x!r} is not an ISO 8601 time") from err
-    if isinstance(x, datetime):
-        if x.tzinfo is None:
-            x = x.replace(tzinfo=timezone.utc)
-        delta = x - datetime(1970, 1, 1, tzinfo=timezone.utc)
-        return ((delta.days * 86400 + delta.seconds) * NS_PER_S
-                + delta.microseconds * 1000)
-    raise _bad(source, where, "must be an ISO 8601 time or integer nanoseconds")
-
-
-def _parse_time(source: str, where: str, x: Any) -> TimeSpec:
-    if isinstance(x, str):
-        x = {"column": x}
-    t = _mapping(source, where, x, ("column", "unit", "start"))
-    if not isinstance(t.get("column"), str):
-        raise _bad(source, where, "needs 'column' (the time column's name)")
-    unit = t.get("unit", "s")
-    if unit not in TIME_UNITS_NS and unit != "datetime":
-        raise _bad(source, f"{where}.unit", f"{unit!r} is not one of "
-                   f"{', '.join(TIME_UNITS_NS)}, datetime")
-    return TimeSpec(t["column"], unit, _start_ns(source, f"{where}.start", t.get("start")))
-
-
-def _parse_stream(source: str, name: str, x: Any) -> StreamMap:
-    kind, topic, frame = STREAMS[name]
-    s = _mapping(source, name, x, _STREAM_KEYS)
-    axes = s.get("axes", "rep103")
-    if axes not in AXES:
-        raise _bad(source, f"{name}.axes", f"{axes!r} is not one of {', '.join(AXES)}")
-    gravity = s.get("gravity", "included")
-    if kind != "imu" and "gravity" in s:
-        raise _bad(source, f"{name}.gravity", "only an imu has gravity in its readings")
-    if gravity not in ("included", "removed"):
-        raise _bad(source, f"{name}.gravity", f"{gravity!r} is not 'included' (specific "
-                   "force, as an accelerometer reads) or 'removed'")
-    cols = _mapping(source, f"{name}.columns", s.get("columns"), _fields(kind))
-    if not cols:
-        raise _bad(source, f"{name}.columns", "names no column")
-    specs = tuple(_parse_column(source, f"{name}.columns.{f}", kind, f, c)
-                  for f, c in cols.items())
-    if kind == "imu":
-        _check_attitude(source, name, {c.field for c in specs})
-    for key in ("topic", "frame_id"):
-        if key in s and not (isinstance(s[key], str) and s[key]):
-            raise _bad(source, f"{name}.{key}", "must be a non-empty string")
-    tspec = _parse_time(source, f"{name}.time", s["time"]) if "time" in s else None
-    return StreamMap(name, kind, s.get("topic", topic), s.get("frame_id", frame), axes, specs,
-                     tspec, gravity)
-
-
-def _check_attitude(source: str, name: str, have: set) -> None:
-    euler, quat = have & set(IMU_EULER), have & set(IMU_QUAT)
-    if euler and quat:
-        raise _bad(source, f"{name}.columns", "attitude as Euler angles or as a quaternion, "
-                   "not both")
-    if quat and quat != set(IMU_QUAT):
-        raise _bad(source, f"{name}.columns", "a quaternion needs all of qx, qy, qz, qw")
-    if not have & set(IMU_ACCEL + IMU_RATE):
-        raise _bad(source, f"{name}.columns", "names no accelerometer or gyro axis")
-
-
-def _parse_column(source: str, where: str, kind: str, name: str, x: Any) -> ColumnSpec:
-    units = _field_units(kind, name)
-    if isinstance(x, str):
-        x = {"column": x}
-    c = _mapping(source, where, x, _COLUMN_KEYS)
-    if not isinstance(c.get("column"), str):
-        raise _bad(source, where, "needs 'column' (the column's name in the log)")
-    unit = c.get("unit", next(iter(units)))
-    if unit not in units:
-        raise _bad(source, f"{where}.unit", f"{unit!r} is not a unit of {name} "
-                   f"({', '.join(units)})")
-    sign = c.get("sign", 1)
-    if sign not in (1, -1) or isinstance(sign, bool):
-        raise _bad(source, f"{where}.sign", f"must be 1 or -1, got {sign!r}")
-    scale = c.get("scale", 1.0)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not (
-            math.isfinite(scale) and scale != 0):
-        raise _bad(source, f"{where}.scale", f"must be a finite non-zero number, got "
-                   f"{scale!r}")
-    return ColumnSpec(name, c["column"], unit, float(units[unit] * sign * scale))
-
-
-# --- reading tables --------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Table:
-    """Columns of a log: name -> 1-D array (all of one length ``n_rows``)."""
-
-    path: Path
-    columns: dict
-    n_rows: int
-
-    def get(self, name: str, what: str) -> np.ndarray:
-        if name not in self.columns:
-            have = ", ".join(list(self.columns)[:20]) or "none"
-            raise LogFormatError(f"{self.path}: no column {name!r} ({what}; columns: {have})")
-        return self.columns[name]
-
-
-def file_format(path: Path, cmap: ColumnMap) -> str:
-    fmt = cmap.format or FORMATS.get(path.suffix.lower())
-    if fmt is None:
-        raise LogFormatError(f"{path}: cannot tell the format from the extension "
-                             f"{path.suffix!r}; set 'format:' in the map (csv, parquet, "
-                             "hdf5, mat)")
-    return fmt
-
-
-def read_table(path: str | Path, cmap: ColumnMap) -> Table:
-    """The log's columns, read by the format's own library.
-
-    Raises
-    ------
-    LogFormatError
-        The file is missing or unreadable as its format, or its columns differ in length.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise LogFormatError(f"{p}: no such file")
-    fmt = file_format(p, cmap)
-    reader = {"csv": _read_csv, "parquet": _read_parquet, "hdf5": _read_hdf5,
-              "mat": _read_mat}[fmt]
-    cols = reader(p, cmap)
-    lengths = {k: len(v) for k, v in cols.items()}
-    if not lengths:
-        raise LogFormatError(f"{p}: holds no column")
-    n = max(lengths.values())
-    wanted = set(cmap.columns)
-    short = [k for k in wanted if k in lengths and lengths[k] != n]
-    if short:
-        raise LogFormatError(f"{p}: column {short[0]!r} has {lengths[short[0]]} rows, "
-                             f"others {n}")
-    return Table(p, cols, n)
-
-
-def _one_line(err: BaseException) -> str:
-    text = str(err).strip().splitlines()
-    return (text[0] if text else type(err).__name__)[:200]
-
-
-def _read_csv(path: Path, cmap: ColumnMap) -> dict:
-    import pandas as pd
-
-    opts = dict(cmap.csv)
-    if "delimiter" in opts:
-        opts["sep"] = opts.pop("delimiter")
-    try:
-        frame = pd.read_csv(path, **opts)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
-            ValueError) as err:
-        raise LogFormatError(f"{path}: not a readable CSV table ({_one_line(err)})") from err
-    return _frame_columns(frame)
-
-
-def _read_parquet(path: Path, cmap: ColumnMap) -> dict:
-    import pandas as pd
-    import pyarrow
-
-    try:
-        frame = pd.read_parquet(path, engine="pyarrow")
-    except (pyarrow.ArrowException, OSError, ValueError) as err:
-        raise LogFormatError(f"{path}: not a readable Parquet file ({_one_line(err)})") \
-            from err
-    return _frame_columns(frame)
-
-
-def _frame_columns(frame) -> dict:
-    """A pandas frame's columns as arrays (zone-aware times as UTC datetime64)."""
-    import pandas as pd
-
-    out = {}
-    for k in frame.columns:
-        col = frame[k]
-        if isinstance(col.dtype, pd.DatetimeTZDtype):
-            col = col.dt.tz_convert("UTC").dt.tz_localize(None)
-        out[str(k).strip()] = col.to_numpy()
-    return out
-
-
-def _hdf5_columns(path: Path, obj, where: str) -> dict:
-    import h5py
-
-    if isinstance(obj, h5py.Dataset):
-        if obj.dtype.names is None:
-            raise LogFormatError(f"{path}: dataset {where} has no named columns (a compound "
-                                 "dataset, or a group of 1-D datasets, is a table)")
-        data = obj[()]
-        return {n: np.asarray(data[n]).ravel() for n in obj.dtype.names}
-    out = {}
-    for name, child in obj.items():
-        if isinstance(child, h5py.Dataset) and child.dtype.names is None and (
-                child.ndim == 1 or (child.ndim == 2 and min(child.shape) == 1)):
-            out[name] = np.asarray(child[()]).ravel()
-    return out
-
-
-def _read_hdf5(path: Path, cmap: ColumnMap, what: str = "HDF5") -> dict:
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as f:
-            where = cmap.table or "/"
-            if where not in f:
-                raise LogFormatError(f"{path}: no group or dataset {where!r} (table in the "
-                                     f"map; top level: {', '.join(f.keys()) or 'empty'})")
-            return _hdf5_columns(path, f[where], where)
-    except OSError as err:
-        raise LogFormatError(f"{path}: not a readable {what} file ({_one_line(err)})") from err
-
-
-def _read_mat(path: Path, cmap: ColumnMap) -> dict:
-    from scipy.io import loadmat
-    from scipy.io.matlab import MatReadError
-
-    try:
-        doc = loadmat(path, simplify_cells=True)
-    except NotImplementedError:  # MATLAB v7.3 files are HDF5
-        return _read_hdf5(path, replace_table(cmap, (cmap.table or "/").replace(".", "/")),
-                          "MATLAB v7.3")
-    except (MatReadError, ValueError, OSError) as err:
-        raise LogFormatError(f"{path}: not a readable MATLAB file ({_one_line(err)})") from err
-    node: Any = {k: v for k, v in doc.items() if not k.startswith("__")}
-    for part in (cmap.table.split(".") if cmap.table else []):
-        if not isinstance(node, dict) or part not in node:
-            raise LogFormatError(f"{path}: no variable or field {cmap.table!r} (table in "
-                                 "the map)")
-        node = node[part]
-    if not isinstance(node, dict):
-        raise LogFormatError(f"{path}: {cmap.table!r} is not a struct of columns")
-    return {k: np.asarray(v).ravel() for k, v in node.items()
-            if isinstance(v, np.ndarray) and (v.ndim == 1 or (v.ndim == 2 and min(v.shape)
-                                                              == 1))}
-
-
-def replace_table(cmap: ColumnMap, table: str) -> ColumnMap:
-    from dataclasses import replace
-
-    return replace(cmap, table=table)
-
+from stewart_emulator.io import log_times as lt
+from stewart_emulator.io.column_map import (ACCEL_UNITS, IMU_ACCEL, IMU_EULER, IMU_MSG,
+                                            IMU_QUAT, IMU_RATE, POSE_MSG, ColumnMap,
+                                            ColumnSpec, StreamMap, TimeSpec)
+from stewart_emulator.io.log_readers import FORMATS, Table, file_format, read_table
+from stewart_emulator.io.log_times import TIME_UNITS_NS, StartRule
 
 # --- columns to messages ---------------------------------------------------------------------
 
@@ -483,6 +62,8 @@ def replace_table(cmap: ColumnMap, table: str) -> ColumnMap:
 def _numeric(table: Table, name: str, what: str) -> np.ndarray:
     """A column as float64; LogFormatError naming the first row that is not a number."""
     a = table.get(name, what)
+    if np.ma.isMaskedArray(a):
+        return a.astype(float).filled(np.nan)
     if a.dtype.kind in "fiub":
         return a.astype(float)
     import pandas as pd
@@ -496,28 +77,73 @@ def _numeric(table: Table, name: str, what: str) -> np.ndarray:
     return x
 
 
-def _stamps_ns(table: Table, spec: TimeSpec, rows: np.ndarray) -> np.ndarray:
-    """Integer ns stamps of ``rows`` (exact for integer columns)."""
-    a = table.get(spec.column, "time")
+def _parsed_times(table: Table, spec: TimeSpec, a: np.ndarray, notes: list) -> lt.Parsed:
+    """The cells ``a`` of the time column as :class:`~.log_times.Parsed` ns (before the
+    start): dates from datetime64 or ISO 8601 text, numbers exactly from integers and text,
+    floats to each float's own value (a note when a float cannot resolve the ns)."""
+    zone = lt.parse_zone(spec.zone)
     if a.dtype.kind == "M":
-        ns = a.astype("datetime64[ns]").astype(np.int64)[rows]
-        if np.any(ns == np.iinfo(np.int64).min):
-            i = int(rows[np.flatnonzero(ns == np.iinfo(np.int64).min)[0]])
-            raise LogFormatError(f"{table.path} row {i + 1}: time column {spec.column!r} "
-                                 "is empty")
-        return ns + spec.start_ns
+        return lt.datetime64_ns(a, zone)
     if spec.unit == "datetime":
-        raise LogFormatError(f"{table.path}: time column {spec.column!r} holds no dates "
-                             "(give its unit: s, ms, us or ns)")
+        if a.dtype.kind in "OUS":
+            return lt.iso_ns(a, zone)
+        raise LogFormatError(f"{table.path}: time column {spec.column!r} holds numbers, not "
+                             "dates (give its unit: s, ms, us or ns; or write ISO 8601 text)")
     per = TIME_UNITS_NS[spec.unit]
+    if np.ma.isMaskedArray(a):  # integers with empty cells (Parquet)
+        mask = np.ma.getmaskarray(a)
+        return lt.Parsed(np.where(mask, 0, a.data.astype(np.int64) * per), mask,
+                         np.zeros(a.size, bool))
     if a.dtype.kind in "iu":
-        return a[rows].astype(np.int64) * per + spec.start_ns
-    t = _numeric(table, spec.column, "time")[rows]
-    bad = np.flatnonzero(~np.isfinite(t))
-    if bad.size:
-        raise LogFormatError(f"{table.path} row {int(rows[bad[0]]) + 1}: time column "
-                             f"{spec.column!r} is empty or not finite")
-    return np.round(t * per).astype(np.int64) + spec.start_ns
+        return lt.Parsed(a.astype(np.int64) * per, np.zeros(a.size, bool),
+                         np.zeros(a.size, bool))
+    if a.dtype.kind in "OUS":
+        return lt.decimal_ns(a, per, table.decimal)
+    t = a.astype(float)
+    res = lt.float_resolution_ns(t, per)
+    if res > 1.0:
+        notes.append(f"{table.path}: time column {spec.column!r} is floating point, which "
+                     f"resolves {res:.0f} ns at its values (write integers or text to keep "
+                     "every ns)")
+    return lt.float_ns(t, per)
+
+
+def _stamps_ns(table: Table, spec: TimeSpec, rows: np.ndarray, notes: list | None = None
+               ) -> np.ndarray:
+    """Integer ns stamps of ``rows``: exact for integer and text columns (module
+    docstring); ``spec.start_ns`` added."""
+    a = table.get(spec.column, "time")[rows]
+    try:
+        p = _parsed_times(table, spec, a, [] if notes is None else notes)
+    except lt.TimeTextError as err:
+        where = "" if err.index is None else f" row {int(rows[err.index]) + 1}"
+        raise LogFormatError(f"{table.path}{where}: time column {spec.column!r}: {err}") \
+            from err
+    for mask, what in ((p.empty, "is empty"), (p.bad, None)):
+        if mask.any():
+            k = int(np.flatnonzero(mask)[0])
+            i = int(rows[k])
+            if what is None:
+                kind = ("an ISO 8601 date-time" if spec.unit == "datetime"
+                        else f"a number of {spec.unit}")
+                what = f"holds {_cell(a[k])!r}, not {kind}"
+                if spec.unit == "datetime" and _is_number(a[k]):
+                    what += " (numbers: give the column's unit, s, ms, us or ns)"
+            raise LogFormatError(f"{table.path} row {i + 1}: time column {spec.column!r} "
+                                 f"{what}")
+    return p.ns + spec.start_ns
+
+
+def _is_number(x) -> bool:
+    try:
+        float(_cell(x))
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _cell(x) -> Any:
+    return x.decode("utf-8", "replace") if isinstance(x, bytes) else x
 
 
 def _stream_rows(table: Table, sm: StreamMap, values: dict) -> np.ndarray:
@@ -607,8 +233,9 @@ class Stream:
     values: np.ndarray
 
 
-def convert(table: Table, cmap: ColumnMap) -> list[Stream]:
-    """The map applied to the table: one :class:`Stream` per mapped stream.
+def convert(table: Table, cmap: ColumnMap, notes: list | None = None) -> list[Stream]:
+    """The map applied to the table: one :class:`Stream` per mapped stream (``cmap``'s
+    starts resolved: :func:`resolve_starts`); warnings are appended to ``notes``.
 
     Raises
     ------
@@ -622,7 +249,7 @@ def convert(table: Table, cmap: ColumnMap) -> list[Stream]:
                   for c in sm.columns}
         rows = _stream_rows(table, sm, values)
         tspec = sm.time or cmap.time
-        ns = _stamps_ns(table, tspec, rows)
+        ns = _stamps_ns(table, tspec, rows, notes)
         _check_increasing(table, sm, rows, ns, tspec.column)
         if sm.kind == "pose":
             out.append(Stream(sm.topic, POSE_MSG, sm.frame_id, ns, _pose_values(sm, values,
@@ -636,34 +263,130 @@ def convert(table: Table, cmap: ColumnMap) -> list[Stream]:
     return out
 
 
+# --- the start of a log ----------------------------------------------------------------------
+
+
+def _is_date_column(table: Table, spec: TimeSpec) -> bool:
+    a = table.columns.get(spec.column)
+    return spec.unit == "datetime" or (a is not None and a.dtype.kind == "M")
+
+
+def _rule_texts(table: Table, rule: StartRule) -> list[str]:
+    if rule.source == "header":
+        return list(table.header)
+    if rule.source == "file_name":
+        return [table.path.name]
+    return [table.path.resolve().as_posix()]
+
+
+def resolve_starts(table: Table, cmap: ColumnMap, start: str | int | None = None
+                   ) -> tuple[ColumnMap, str]:
+    """The map with every time column's start in ``start_ns``, and where the log's start
+    came from (``--start``, ``map``, ``header line '...'``, ``file name '...'``; '' for a
+    column of absolute times).
+
+    ``start`` (``--start``: ISO 8601, naive in the time's ``zone``, or integer ns) wins over
+    the map's; it sets time 0 of the log's time column and of every stream time column that
+    follows the log (``start: log``).
+
+    Raises
+    ------
+    ConfigError
+        ``start`` is not a time, or is given for a column that holds dates.
+    LogFormatError
+        The map's pattern matches no header line or file name, or what it matches is not a
+        time.
+    """
+    spec = cmap.time
+    zone = lt.parse_zone(spec.zone)
+    if start is not None:
+        if _is_date_column(table, spec):
+            raise ConfigError(f"--start: the time column {spec.column!r} holds dates; a start "
+                              "is for a column that counts from the run's start")
+        try:
+            start_ns = lt.start_value_ns(start, zone)
+        except lt.TimeTextError as err:
+            raise ConfigError(f"--start: {err}") from err
+        how = f"--start {start}"
+    elif spec.start_rule is not None:
+        rule = spec.start_rule
+        try:
+            start_ns, line = rule.find(_rule_texts(table, rule), zone)
+        except lt.TimeTextError as err:
+            raise LogFormatError(f"{table.path}: time.start: {err}") from err
+        how = {"header": "header line", "file_name": "file name", "path": "path"}[
+            rule.source] + f" {line!r}"
+    else:
+        start_ns = spec.start_ns
+        how = "map" if spec.start_given else ""
+    top = replace(spec, start_ns=start_ns, start_rule=None)
+    streams = []
+    for sm in cmap.streams:
+        t = sm.time
+        if t is not None and t.follows_log:
+            t = replace(t, start_ns=start_ns)
+        elif t is not None and t.start_rule is not None:
+            try:
+                ns, _ = t.start_rule.find(_rule_texts(table, t.start_rule),
+                                          lt.parse_zone(t.zone))
+            except lt.TimeTextError as err:
+                raise LogFormatError(f"{table.path}: {sm.name}.time.start: {err}") from err
+            t = replace(t, start_ns=ns, start_rule=None)
+        streams.append(replace(sm, time=t))
+    return replace(cmap, time=top, streams=tuple(streams)), how
+
+
 # --- writing ---------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class ImportResult:
-    """What :func:`import_log` wrote: the bag, per topic its count, the time span (ns)."""
+    """What :func:`import_log` wrote: the bag, per topic its count, the time span (ns).
+
+    Attributes
+    ----------
+    start_from : where time 0 came from (``--start ...``, ``map``, ``header line '...'``,
+        ``file name '...'``; '' when the column holds absolute times).
+    notes : warnings, one line each (a float time column, a last line without line end).
+    ends_early : '' for a whole file; else the one line that says where it ends.
+    provenance : what the bag's metadata records (:mod:`.provenance`).
+    """
 
     bag: Path
     source: Path
     counts: dict
     start_ns: int
     end_ns: int
+    start_from: str = ""
+    notes: tuple[str, ...] = ()
+    ends_early: str = ""
+    provenance: dict = field(default_factory=dict)
 
     def text(self) -> str:
         span = (self.end_ns - self.start_ns) / NS_PER_S
         start = datetime.fromtimestamp(self.start_ns / NS_PER_S, tz=timezone.utc)
         parts = ", ".join(f"{t} {n}" for t, n in self.counts.items())
+        origin = f" (time 0: {self.start_from})" if self.start_from else ""
         return (f"imported {self.source} -> {self.bag}: {parts} messages over {span:.3f} s "
-                f"from {start.isoformat(timespec='milliseconds')}")
+                f"from {start.isoformat(timespec='milliseconds')}{origin}")
+
+    def warnings(self) -> list[str]:
+        """The lines to show besides :meth:`text` (the file's end first)."""
+        return ([self.ends_early] if self.ends_early else []) + list(self.notes)
 
     def to_json(self) -> dict:
         return {"bag": str(self.bag), "source": str(self.source), "counts": self.counts,
-                "start_ns": int(self.start_ns), "end_ns": int(self.end_ns)}
+                "start_ns": int(self.start_ns), "end_ns": int(self.end_ns),
+                "start_utc": lt.ns_text(self.start_ns), "start_from": self.start_from,
+                "ends_early": self.ends_early, "notes": list(self.notes),
+                "provenance": {k: v for k, v in self.provenance.items() if k != "map_yaml"}}
 
 
-def write_streams(out: str | Path, streams: list[Stream]) -> dict:
+def write_streams(out: str | Path, streams: list[Stream],
+                  provenance: dict[str, str] | None = None) -> dict:
     """Write the streams as one rosbag2 MCAP bag at ``out``, all or nothing: into a temporary
-    directory beside it, renamed at the end.  Messages go in stamp order (log time = stamp).
+    directory beside it, renamed at the end.  Messages go in stamp order (log time = stamp);
+    ``provenance`` goes into ``metadata.yaml``'s ``custom_data`` (:mod:`.provenance`).
 
     Raises
     ------
@@ -672,6 +395,7 @@ def write_streams(out: str | Path, streams: list[Stream]) -> dict:
     """
     from stewart_emulator.io import cdr
     from stewart_emulator.io.bag import BagWriter
+    from stewart_emulator.io.provenance import write_provenance
 
     out = Path(out)
     if out.exists():
@@ -691,30 +415,74 @@ def write_streams(out: str | Path, streams: list[Stream]) -> dict:
             for ns, k, d in items:
                 w.write(streams[k].topic, ns, d)
             counts = dict(w.counts)
+        if provenance:
+            write_provenance(bag, provenance)
         bag.rename(out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return counts
 
 
-def import_log(path: str | Path, cmap: ColumnMap, out: str | Path) -> ImportResult:
+def provenance_of(path: Path, fmt: str, cmap: ColumnMap, start_ns: int, start_from: str,
+                  ends_early: str = "") -> dict[str, str]:
+    """The import record (:data:`.provenance.KEYS`) of ``path`` read through ``cmap``."""
+    import hashlib
+
+    from stewart_emulator import __version__
+    from stewart_emulator.io.provenance import file_sha256
+
+    map_path = Path(cmap.source)
+    rec = {"source": path.resolve().as_posix(), "source_sha256": file_sha256(path),
+           "source_bytes": str(path.stat().st_size), "format": fmt,
+           "map": map_path.resolve().as_posix() if map_path.is_file() else cmap.source,
+           "map_sha256": hashlib.sha256(cmap.text.encode()).hexdigest(),
+           "map_yaml": cmap.text, "start": lt.ns_text(start_ns) if start_from else "",
+           "start_from": start_from, "tool": f"stewart_emulator {__version__}"}
+    if ends_early:
+        rec["ends_early"] = ends_early
+    return rec
+
+
+def import_log(path: str | Path, cmap: ColumnMap, out: str | Path,
+               start: str | int | None = None, strict: bool = False) -> ImportResult:
     """Read the log at ``path``, apply ``cmap`` and write the bag ``out`` (module docstring).
+
+    Parameters
+    ----------
+    start : time 0 of the log's time column (``--start``: ISO 8601 or integer ns), over the
+        map's.
+    strict : refuse a log that ends early (a CSV's last line cut short) instead of reading
+        its whole rows.
 
     Raises
     ------
     LogFormatError
-        The log is unreadable or does not fit the map (the message names column or row).
+        The log is unreadable, ends early (``strict``; always for a binary format) or does
+        not fit the map (the message names column or row).
+    ConfigError
+        ``start`` is not a time or is given for a column of dates.
     BagFormatError
         ``out`` exists.
     """
     if Path(out).exists():
         raise BagFormatError(f"bag output {out} already exists")
-    streams = convert(read_table(path, cmap), cmap)
-    counts = write_streams(out, streams)
-    start = min(int(s.stamp_ns[0]) for s in streams)
+    table = read_table(path, cmap)
+    if strict and table.ends_early:
+        raise LogFormatError(f"{table.ends_early}; nothing imported (--strict)")
+    ends = f"{table.ends_early}; rows 1-{table.n_rows} imported" if table.ends_early else ""
+    resolved, how = resolve_starts(table, cmap, start)
+    notes = list(table.notes)
+    streams = convert(table, resolved, notes)
+    rec = provenance_of(Path(path), file_format(Path(path), cmap), cmap,
+                        resolved.time.start_ns, how, ends)
+    counts = write_streams(out, streams, rec)
+    first = min(int(s.stamp_ns[0]) for s in streams)
     end = max(int(s.stamp_ns[-1]) for s in streams)
-    return ImportResult(Path(out), Path(path), counts, start, end)
+    return ImportResult(Path(out), Path(path), counts, first, end, how, tuple(notes), ends,
+                        rec)
 
 
 __all__ = ["ColumnMap", "ColumnSpec", "TimeSpec", "StreamMap", "Table", "Stream",
-           "ImportResult", "read_table", "convert", "write_streams", "import_log"]
+           "ImportResult", "read_table", "convert", "write_streams", "import_log",
+           "resolve_starts", "provenance_of", "FORMATS", "ACCEL_UNITS", "TIME_UNITS_NS",
+           "StartRule"]

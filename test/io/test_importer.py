@@ -23,7 +23,7 @@ import yaml
 from stewart_emulator.cli.analyse import load_signals
 from stewart_emulator.cli.main import main
 from stewart_emulator.analysis.describing import estimate_describing_function
-from stewart_emulator.core.frames import GRAVITY_M_S2
+from stewart_emulator.core.frames import GRAVITY_M_S2, STANDARD_GRAVITY_M_S2
 from stewart_emulator.core.model import Model
 from stewart_emulator.io.bag import list_topics, read_topic
 from test.analysis.simdata import imu_values, simulate, write_bag
@@ -134,7 +134,8 @@ def sim_bag(request, tmp_path_factory):
 
 def lab_frame(bag) -> pd.DataFrame:
     """The bag as an aerospace lab logs it: z down, time in ms from the first row, mm, deg,
-    g (an accelerometer at rest reads -1 g on its z), deg/s, attitude as Euler angles."""
+    g (standard gravity, 9.80665 m/s^2; an accelerometer at rest reads -1 g on its z), deg/s,
+    attitude as Euler angles."""
     from stewart_emulator.core.frames import quat_to_euler
 
     f = export_frame(bag)
@@ -146,7 +147,7 @@ def lab_frame(bag) -> pd.DataFrame:
     for c, ax in zip(("roll", "pitch", "yaw"), "xyz"):
         out[f"{c}_deg"] = np.degrees(flip[ax] * f[f"sp_{c}"])
     for ax in "xyz":
-        out[f"a{ax}_g"] = flip[ax] * f[f"imu_accel_{ax}"] / GRAVITY_M_S2
+        out[f"a{ax}_g"] = flip[ax] * f[f"imu_accel_{ax}"] / STANDARD_GRAVITY_M_S2
         out[f"w{ax}_dps"] = np.degrees(flip[ax] * f[f"imu_rate_{ax}"])
     q = f[[f"imu_{c}" for c in ("qx", "qy", "qz", "qw")]].to_numpy()
     rpy = np.full((len(f), 3), np.nan)
