@@ -39,6 +39,19 @@ PARAMS = {
 Z95 = 1.959963984540054
 #: Version of the per-recording result (part of the cache key: a change recomputes).
 RESULT_VERSION = 1
+#: Where an imported recording came from (``bag import``'s record in the bag's metadata,
+#: :func:`stewart_emulator.io.recordings.provenance`): table column -> what it holds ('' for
+#: a bag that was recorded, not imported).
+PROVENANCE_COLUMNS = {
+    "source_file": "the log the bag was imported from (absolute path at the import)",
+    "source_sha256": "SHA-256 of that log's bytes",
+    "source_ends_early": "what the import said when the log ended early ('' if whole)",
+    "import_map": "the column map it was imported with (path)",
+    "import_map_sha256": "SHA-256 of the map's text (kept whole in the bag's metadata)",
+    "import_start_from": "where the recording's date came from (--start, the map, a header "
+                         "line, the file name)",
+    "import_tool": "the tool and version that imported it",
+}
 
 
 @dataclass(frozen=True)
@@ -96,6 +109,8 @@ class RecordingResult:
     baseline_error, baseline_reduced_chi2 : the model against the recording.
     explained : the model explains the recording within its uncertainty.
     n_periods, noise_ratio : of the describing function.
+    provenance : where an imported bag came from (:data:`PROVENANCE_COLUMNS` -> text); read
+        from the bag beside its date, empty for a recorded one.
     """
 
     recording: str
@@ -115,6 +130,7 @@ class RecordingResult:
     explained: bool = False
     n_periods: int = 0
     noise_ratio: float = math.nan
+    provenance: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -153,6 +169,7 @@ class RecordingResult:
                   "explained": bool(self.explained), "n_periods": int(self.n_periods),
                   "noise_ratio": self.noise_ratio, "statement": self.statement,
                   "content_hash": self.content_hash})
+        r.update({c: str(self.provenance.get(c, "")) for c in PROVENANCE_COLUMNS})
         return r
 
 

@@ -9,6 +9,7 @@ Compute is :func:`~stewart_emulator.analysis.campaign.trends`; this module only 
 
 from __future__ import annotations
 
+import html
 import math
 from datetime import datetime, timezone
 from pathlib import Path
@@ -19,8 +20,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from stewart_emulator.analysis.campaign import (PARAMS, REFERENCE_DEFINITION,  # noqa: E402
-                                                RecordingResult, Trends, date_text)
+from stewart_emulator.analysis.campaign import (PARAMS, PROVENANCE_COLUMNS,  # noqa: E402
+                                                REFERENCE_DEFINITION, RecordingResult, Trends,
+                                                date_text)
 from stewart_emulator.analysis.report import html_table, write_html  # noqa: E402
 
 
@@ -126,6 +128,25 @@ def recordings_table(results: Sequence[RecordingResult], trends: Trends) -> str:
     return html_table(rows, "Recordings in date order")
 
 
+def provenance_table(results: Sequence[RecordingResult], trends: Trends) -> str:
+    """Where each imported recording came from (:data:`PROVENANCE_COLUMNS`), in date order;
+    '' when none was imported.  Paths and hashes break anywhere, so the table keeps to the
+    page's width."""
+    rows = [results[i] for i in trends.order if results[i].provenance]
+    if not rows:
+        return ""
+    cols = ["recording", *PROVENANCE_COLUMNS]
+    cell = "<td style=\"text-align:left;word-break:break-all\">{}</td>"
+    head = "".join(f"<th title=\"{html.escape(PROVENANCE_COLUMNS.get(c, c))}\">"
+                   f"{html.escape(c)}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(cell.format(html.escape(str(
+        r.name if c == "recording" else r.provenance.get(c, "")))) for c in cols) + "</tr>"
+        for r in rows)
+    return ("<table style=\"table-layout:fixed;width:100%\"><caption>Where the imported "
+            "recordings came from (bag import's record in each bag's metadata)</caption>"
+            f"<tr>{head}</tr>{body}</table>")
+
+
 def summary_lines(results: Sequence[RecordingResult], trends: Trends) -> list[str]:
     """The findings in a few lines (for the terminal)."""
     out = []
@@ -158,8 +179,9 @@ def write_campaign_report(results: Sequence[RecordingResult], trends: Trends,
                  f"{sum(r.ok for r in results)} of {len(results)} recordings analysed; "
                  "failed ones are dotted grey lines in the plots (when their date is known) and "
                  "rows with their error."]
-        return write_html(out_dir, title, figs, [flags_table(trends), events_table(trends),
-                                                 recordings_table(results, trends)], notes)
+        tables = [flags_table(trends), events_table(trends), recordings_table(results, trends)]
+        return write_html(out_dir, title, figs, tables + [provenance_table(results, trends)],
+                          notes)
     finally:
         for f in figs.values():
             plt.close(f)

@@ -23,6 +23,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from stewart_emulator.core.dofs import DOFS
@@ -177,7 +178,7 @@ def run_campaign(recordings: list[str], model, options, out_dir: str | Path, *,
     (None: in this process, one after another).  The executor is closed at the end."""
     from stewart_emulator import __version__
     from stewart_emulator.analysis.campaign import RESULT_VERSION, RecordingResult, failed
-    from stewart_emulator.io.recordings import ResultCache, cache_key
+    from stewart_emulator.io.recordings import ResultCache, cache_key, provenance
 
     cache = ResultCache(Path(out_dir) / "cache")
     model_doc = model.to_dict()
@@ -227,7 +228,9 @@ def run_campaign(recordings: list[str], model, options, out_dir: str | Path, *,
             executor.run(jobs, done)
         finally:
             executor.close()
-    return results
+    # where each imported bag came from, read from the bag as its date is (not cached)
+    return [replace(r, provenance=origin) if (origin := provenance(rec)) else r
+            for r, rec in zip(results, recordings)]
 
 
 # --- the command ------------------------------------------------------------------------------

@@ -9,6 +9,8 @@ of per-recording results keyed by content (for ``stewart-emulator campaign``).
   is not.
 * :func:`start_ns` is the bag's start time from its ``metadata.yaml`` (the earliest message
   otherwise).
+* :func:`provenance` is where an imported bag came from (``bag import``'s record in its
+  ``metadata.yaml``, :mod:`.provenance`), as the campaign table's columns.
 * :class:`ResultCache` stores one JSON document per key in a directory, written atomically.
 """
 
@@ -132,6 +134,23 @@ def start_ns(path: str | Path) -> int | None:
     return bag_info(p).start_ns
 
 
+#: The campaign table's provenance columns (:data:`~stewart_emulator.analysis.campaign.
+#: PROVENANCE_COLUMNS`) -> the import record's key (:data:`.provenance.KEYS`).
+PROVENANCE_KEYS = {"source_file": "source", "source_sha256": "source_sha256",
+                   "source_ends_early": "ends_early", "import_map": "map",
+                   "import_map_sha256": "map_sha256", "import_start_from": "start_from",
+                   "import_tool": "tool"}
+
+
+def provenance(path: str | Path) -> dict[str, str]:
+    """Where an imported bag came from, by the campaign table's column names; empty for a
+    bag that was not imported (or cannot be found)."""
+    from stewart_emulator.io.provenance import read_provenance
+
+    rec = read_provenance(path)
+    return {col: rec.get(key, "") for col, key in PROVENANCE_KEYS.items()} if rec else {}
+
+
 def cache_key(*parts) -> str:
     """SHA-256 (hex) of the parts as canonical JSON."""
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
@@ -161,5 +180,5 @@ class ResultCache:
         tmp.replace(self.dir / f"{key}.json")
 
 
-__all__ = ["find_recordings", "is_bag", "content_hash", "start_ns", "cache_key",
-           "ResultCache"]
+__all__ = ["find_recordings", "is_bag", "content_hash", "start_ns", "provenance", "cache_key",
+           "ResultCache", "PROVENANCE_KEYS"]
