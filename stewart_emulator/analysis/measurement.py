@@ -43,6 +43,7 @@ from scipy.interpolate import make_interp_spline
 from stewart_emulator.analysis.describing import (  # noqa: F401  (POOL_* re-exported)
     POOL_MIN, POOL_SPAN, Excitation, covered_periods, dof_signal, domain_order,
     estimate_describing_function, find_excitation, line_variance)
+from stewart_emulator.analysis.estimator_choice import choose_estimator
 from stewart_emulator.analysis.excitation import design_variance_factor
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.core.dofs import DOFS, dof_index
@@ -81,6 +82,8 @@ class Run:
     estimator : ``"lines"`` (a periodic input's line fit) or ``"fir"`` (any input,
         :mod:`stewart_emulator.analysis.spectral`; ``exc`` then spans the analysed record).
     plan : the estimator's plan of a ``"fir"`` run.
+    choice : the :class:`~stewart_emulator.analysis.estimator_choice.EstimatorChoice` that
+        picked ``estimator`` (None for a run built by hand).
     """
 
     label: str
@@ -98,6 +101,7 @@ class Run:
     sample_interval_s: dict = field(default_factory=dict)
     estimator: str = "lines"
     plan: object = field(default=None, repr=False)
+    choice: object = field(default=None, repr=False)
 
     @property
     def sim_dt_s(self) -> float:
@@ -182,6 +186,16 @@ class Measurement:
         kinds = {r.estimator for r in self.runs}
         return kinds.pop() if len(kinds) == 1 else "mixed"
 
+    def estimator_choices(self) -> list[dict]:
+        """Per run, which estimator reduced it and why (``EstimatorChoice.to_json`` with
+        the run's ``label``); a run built without a choice says only its estimator."""
+        out = []
+        for r in self.runs:
+            doc = r.choice.to_json() if r.choice is not None else {
+                "estimator": r.estimator, "requested": None, "reason": "built by the caller"}
+            out.append({"run": r.label, **doc})
+        return out
+
 
 # --- building a measurement ----------------------------------------------------------------
 
@@ -194,8 +208,10 @@ def make_run(setpoint: TimeSeries, output: TimeSeries, dof: str, label: str = "r
     ``period_s`` gives the test signal's period when known (found from the input otherwise);
     ``sensor`` is the model of rate and acceleration outputs (:data:`SENSOR_MODELS`);
     ``estimator`` is ``"lines"`` (a periodic input), ``"fir"`` (any input,
-    :mod:`stewart_emulator.analysis.spectral`) or ``"auto"`` (lines when the input is
-    periodic, else fir).
+    :mod:`stewart_emulator.analysis.spectral`) or ``"auto"``: chosen on the evidence of the
+    input (:func:`~stewart_emulator.analysis.estimator_choice.choose_estimator`: at least two
+    whole periods and the input's power on the lines, else fir); ``Run.choice`` says which
+    and why.
 
     Raises
     ------
@@ -229,19 +245,12 @@ def make_run(setpoint: TimeSeries, output: TimeSeries, dof: str, label: str = "r
         raise AnalysisError(f"output {output.topic or 'series'} has no field for {dof}")
     t_out = out[dof][0]
     nyq = 0.45 / max(dt, float(np.median(np.diff(t_out))))
-    if estimator not in ("auto", "lines", "fir"):
-        raise AnalysisError(f"estimator must be auto, lines or fir, got {estimator!r}")
-    exc = None
-    if estimator != "fir":
-        try:
-            exc = _strong_lines(find_excitation(t, u[:, dof_index(dof)], "position",
-                                                max_freq_hz=nyq, period_s=period_s))
-        except AnalysisError:
-            if estimator == "lines":
-                raise
+    choice = choose_estimator(t, u[:, dof_index(dof)], "position", requested=estimator,
+                              max_freq_hz=nyq, period_s=period_s)
+    exc = _strong_lines(choice.excitation) if choice.estimator == "lines" else None
     sim_t, su, sv, sa = _reconstruct(t_in, u_raw, t)
     run = Run(label, t, u, exc, out, dt, sim_t_s=sim_t, sim_u=su, sim_v=sv, sim_a=sa,
-              sensor=sensor, sample_interval_s=intervals)
+              sensor=sensor, sample_interval_s=intervals, choice=choice)
     if exc is None:  # not periodic (or asked): any input, analysis/spectral.py
         from stewart_emulator.analysis.spectral import fir_run
         return fir_run(run, dof)
@@ -278,12 +287,14 @@ def measure(runs: Sequence[Run], dof: str) -> Measurement:
         if run.estimator == "fir":  # a non-periodic input: analysis/spectral.py
             from stewart_emulator.analysis.spectral import run_channels
             chans, df = run_channels(i, run, dof)
+            _note_choice(df, run)
             runs_amp.append(run)
             dfs.append(df)
             cus.append(np.zeros((1, 0), complex))
             channels.extend(chans)
             continue
         df = _main_df(run, dof)
+        _note_choice(df, run)
         cu = _input_lines(run, dof, run.exc.freq_hz)
         amp = float(np.sqrt(np.mean(np.abs(cu.mean(axis=0)) ** 2)))
         run = replace(run, amplitude=amp)
@@ -292,6 +303,12 @@ def measure(runs: Sequence[Run], dof: str) -> Measurement:
         cus.append(cu)
         channels.extend(_run_channels(i, run, dof, df, cu))
     return Measurement(dof, tuple(runs_amp), tuple(channels), tuple(dfs), tuple(cus))
+
+
+def _note_choice(df: DescribingFunction, run: Run) -> None:
+    """Carry the run's estimator choice into its describing function's ``extra``."""
+    if run.choice is not None:
+        df.extra["estimator_choice"] = run.choice.to_json()
 
 
 def _main_df(run: Run, dof: str) -> DescribingFunction:

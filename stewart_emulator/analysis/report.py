@@ -71,6 +71,8 @@ class AnalysisResult:
         """The ``analyse --json`` document (INTERFACE.md), plus criterion and metadata."""
         d = describing_function_to_json(self.df)
         d["estimator"] = self.df.extra.get("estimator", "lines")
+        if "estimator_choice" in self.df.extra:
+            d["estimator_choice"] = self.df.extra["estimator_choice"]
         if d["estimator"] == "fir":
             from stewart_emulator.analysis.spectral import estimator_json
             d["estimate"] = estimator_json(self.df)
@@ -138,27 +140,29 @@ def run_analysis(inp: tuple[np.ndarray, np.ndarray], out: tuple[np.ndarray, np.n
 
 def _describing_function(inp, out, dof, input_domain, output_domain, estimator="auto",
                          **kw) -> DescribingFunction:
-    """The multisine lines when the input is periodic (``estimator="lines"`` insists), else
-    (or with ``"fir"``) the any-input estimate of :mod:`stewart_emulator.analysis.spectral`."""
-    from stewart_emulator.analysis.describing import find_excitation
-    from stewart_emulator.analysis.spectral import ESTIMATORS, estimate_any
-    from stewart_emulator.errors import AnalysisError
+    """The multisine lines when the input supports them (``estimator="lines"`` insists),
+    else (or with ``"fir"``) the any-input estimate of :mod:`stewart_emulator.analysis.
+    spectral`; the choice and its reason
+    (:func:`~stewart_emulator.analysis.estimator_choice.choose_estimator`) are in the
+    result's ``extra["estimator_choice"]``."""
+    from stewart_emulator.analysis.estimator_choice import choose_estimator
+    from stewart_emulator.analysis.spectral import estimate_any
 
-    if estimator not in ESTIMATORS:
-        raise AnalysisError(f"estimator must be one of {', '.join(ESTIMATORS)}, got "
-                            f"{estimator!r}")
-    if estimator == "auto":
-        try:
-            find_excitation(np.asarray(inp[0], float), np.asarray(inp[1], float),
-                            input_domain, period_s=kw.get("period_s"),
-                            skip_periods=kw.get("skip_periods", 0))
-            estimator = "lines"
-        except AnalysisError:
-            estimator = "fir"
-    if estimator == "fir":
-        return estimate_any(inp, out, dof, input_domain, output_domain,
-                            confidence=kw.get("confidence", 0.95))
-    return estimate_describing_function(inp, out, dof, input_domain, output_domain, **kw)
+    t_in, u = np.asarray(inp[0], float), np.asarray(inp[1], float)
+    nyq = 0.45 / max(float(np.median(np.diff(t_in))),
+                     float(np.median(np.diff(np.asarray(out[0], float)))))
+    choice = choose_estimator(t_in, u, input_domain, requested=estimator,
+                              period_s=kw.get("period_s"),
+                              skip_periods=kw.get("skip_periods", 0), max_freq_hz=nyq)
+    if choice.estimator == "fir":
+        df = estimate_any(inp, out, dof, input_domain, output_domain,
+                          confidence=kw.get("confidence", 0.95))
+    else:
+        if "min_line_db" not in kw and kw.get("excitation") is None:
+            kw["excitation"] = choice.excitation
+        df = estimate_describing_function(inp, out, dof, input_domain, output_domain, **kw)
+    df.extra["estimator_choice"] = choice.to_json()
+    return df
 
 
 DELAY_FIT_KEYS = ("delay_given_fb", "delay_fitted_fb")
@@ -360,6 +364,10 @@ def write_report(res: AnalysisResult, out_dir: str | Path) -> Path:
     tables = [lines_table(res.df)] + [html_table([f], "fit") for f in fits]
     figs = {"bode": res.plot_bode()}
     notes = [f"{k}: {v}" for k, v in res.meta.items()]
+    choice = res.df.extra.get("estimator_choice")
+    if choice:
+        notes.insert(0, f"estimator {choice['estimator']} ({choice['requested']}): "
+                        f"{choice['reason']}")
     if res.df.extra.get("estimator", "lines") == "lines":
         figs["time_domain"] = res.plot_time()  # a periodic input's lines over its periods
     else:
