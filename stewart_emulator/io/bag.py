@@ -317,49 +317,109 @@ class BagWriter:
 # --- reading ------------------------------------------------------------------------------
 
 
-def _read_mcap_files(src: BagSource, wanted: set | None) -> dict[str, RawTopic]:
-    """The fast path: every MCAP file of the bag in order, merged per topic."""
+def _read_mcap_files(src: BagSource, wanted: set | None) -> tuple[dict, list, list]:
+    """The fast path: every MCAP file of the bag in order, merged per topic, each read to
+    its last whole message; returns the topics, the files that end early
+    (:class:`~.truncation.FileCut`) and per file ``(messages, first_ns, last_ns)`` of every
+    topic.  rosbag2 message compression (zstd per payload) is undone here, so a cut file of
+    that mode reads the same way."""
     from stewart_emulator.io.mcap_scan import scan_mcap
+    from stewart_emulator.io.source import metadata_claims
+    from stewart_emulator.io.truncation import mcap_cut
 
     out: dict[str, RawTopic] = {}
+    cuts, spans = [], []
+    claims = metadata_claims(src)
     for f in src.files:
         scan = scan_mcap(f, wanted)
+        spans.append((scan.stats.messages, scan.stats.first_ns, scan.stats.last_ns))
+        cut = mcap_cut(scan, claims.files.get(f.name))
+        if cut is not None:
+            cuts.append(cut)
         for cid, m in scan.msgs.items():
             topic = scan.channels[cid].topic
-            part = RawTopic(scan.msgtype(cid), m.log_ns, m.data)
+            data = m.data if src.compression_mode != "message" else _unzstd(f, m.data)
+            part = RawTopic(scan.msgtype(cid), m.log_ns, data)
             if topic in out:
                 out[topic].extend(part)
             else:
                 out[topic] = part
-    return out
+    return out, cuts, spans
+
+
+def _unzstd(f: Path, payloads: list) -> list:
+    """Payloads of rosbag2 ``message`` compression (one zstd frame each)."""
+    import zstandard
+
+    d = zstandard.ZstdDecompressor()
+    try:
+        return [d.decompress(p) for p in payloads]
+    except zstandard.ZstdError as err:
+        raise BagFormatError(f"{f}: a message-compressed payload does not decompress "
+                             f"({one_line(err)})") from err
+
+
+@dataclass(frozen=True)
+class BagRead:
+    """What :func:`read_checked` read: raw payloads per topic, and the account of the files
+    that end before their recording did (None when every file is whole)."""
+
+    raws: dict
+    truncation: object = None
+
+
+@dataclass(frozen=True)
+class BagSeries:
+    """What :func:`read_series` read: :class:`TimeSeries` per topic and the
+    :class:`~.truncation.Truncation` (None when every file is whole)."""
+
+    series: dict
+    truncation: object = None
+
+
+def read_checked(path: str | Path, topics: Iterable[str] | None = None) -> BagRead:
+    """Raw payloads per topic from any bag, every file read to its last whole message, and
+    which files end early (``topics``: which to keep, None: all).
+
+    Raises
+    ------
+    BagFormatError
+        The bag cannot be read (see :func:`~stewart_emulator.io.source.open_source`), or a
+        file holds no readable message at all.
+    """
+    from stewart_emulator.io.truncation import make_truncation
+
+    src = open_source(path)
+    wanted = None if topics is None else set(topics)
+    if src.storage == "mcap" and src.compression_mode in ("", "message"):
+        raws, cuts, spans = _read_mcap_files(src, wanted)
+    else:
+        from stewart_emulator.io import rosbags_reader
+
+        raws, cuts, spans = rosbags_reader.read_raw_checked(src, wanted)
+    return BagRead(raws, make_truncation(path, cuts, spans))
 
 
 def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, RawTopic]:
-    """Raw payloads per topic from any bag (``topics``: which to keep, None: all).
+    """Raw payloads per topic from any bag (``topics``: which to keep, None: all); files
+    that end early are read to their last whole message (:func:`read_checked` says which).
 
     Raises
     ------
     BagFormatError
         The bag cannot be read (see :func:`~stewart_emulator.io.source.open_source`).
     """
-    src = open_source(path)
-    wanted = None if topics is None else set(topics)
-    if src.fast_path:
-        return _read_mcap_files(src, wanted)
-    from stewart_emulator.io import rosbags_reader
-
-    return rosbags_reader.read_raw(src, wanted)
-
+    return read_checked(path, topics).raws
 
 
 def list_topics(path: str | Path) -> dict[str, str]:
     """``{topic: pkg/msg/Type}`` of a bag (any storage; directory or bare file)."""
     src = open_source(path)
-    if not src.fast_path:
-        from stewart_emulator.io import rosbags_reader
+    if src.storage == "mcap" and src.compression_mode in ("", "message"):
+        return _channel_types(src)
+    from stewart_emulator.io import rosbags_reader
 
-        return rosbags_reader.topic_types(src)
-    return _channel_types(src)
+    return rosbags_reader.topic_types(src)
 
 
 def _channel_types(src: BagSource) -> dict[str, str]:
@@ -443,15 +503,25 @@ def _decode_slow(topic: str, raw: RawTopic) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=float)
 
 
-def read_topics(path: str | Path, topics: Iterable[str]) -> dict[str, TimeSeries]:
-    """Several topics in one pass; raises BagFormatError naming a missing topic."""
+def read_series(path: str | Path, topics: Iterable[str]) -> BagSeries:
+    """Several topics in one pass, with the account of files that end early
+    (:class:`BagSeries`); raises BagFormatError naming a missing topic (and, in a cut-off
+    bag, that it is cut off)."""
     topics = list(topics)
-    raws = read_raw(path, topics)
-    missing = [t for t in topics if t not in raws]
+    got = read_checked(path, topics)
+    raws = got.raws
+    missing = [t for t in topics if t not in raws or (got.truncation and not raws[t].data)]
     if missing:
         have = ", ".join(sorted(list_topics(path))) or "none"
-        raise BagFormatError(f"bag {path} has no topic {missing[0]} (topics: {have})")
-    return {t: decode_raw(t, raws[t]) for t in topics}
+        cut = f"; {got.truncation.text()}" if got.truncation is not None else ""
+        raise BagFormatError(f"bag {path} has no {'message on ' if missing[0] in raws else ''}"
+                             f"topic {missing[0]} (topics: {have}){cut}")
+    return BagSeries({t: decode_raw(t, raws[t]) for t in topics}, got.truncation)
+
+
+def read_topics(path: str | Path, topics: Iterable[str]) -> dict[str, TimeSeries]:
+    """Several topics in one pass; raises BagFormatError naming a missing topic."""
+    return read_series(path, topics).series
 
 
 def read_topic(path: str | Path, topic: str) -> TimeSeries:
@@ -473,4 +543,5 @@ def iter_raw(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
 
 
 __all__ = ["BagWriter", "read_topic", "read_topics", "list_topics", "topic_counts", "iter_raw",
-           "read_raw", "decode_raw", "schema_text", "write_metadata", "TopicRecord", "qos_yaml"]
+           "read_raw", "decode_raw", "schema_text", "write_metadata", "TopicRecord", "qos_yaml",
+           "read_checked", "read_series", "BagRead", "BagSeries"]

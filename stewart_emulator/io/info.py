@@ -51,8 +51,10 @@ class BagInfo:
         ``file zstd`` (rosbag2 modes).
     files : storage file names, in order.
     complete : False for an MCAP file without its footer (a killed recorder; see
-        ``bag recover``), else True.
+        ``bag recover``) and for any file that ends before its recording did, else True.
     topics : per topic, in name order.
+    truncation : the :class:`~stewart_emulator.io.truncation.Truncation` of the files that
+        end early (None when every file is whole).
     """
 
     path: Path
@@ -61,6 +63,7 @@ class BagInfo:
     files: tuple[str, ...]
     complete: bool
     topics: tuple[TopicSummary, ...]
+    truncation: object = None
 
     @property
     def message_count(self) -> int:
@@ -83,11 +86,14 @@ class BagInfo:
         return float(stamp_ns_to_s(self.end_ns - self.start_ns))
 
     def to_json(self) -> dict:
-        """``{"storage", "compression", "complete", "files", "start_s", "duration_s",
-        "message_count", "topics": {name: {"type", "count", "rate_hz"}}}``."""
+        """``{"storage", "compression", "complete", "truncated", "files", "start_s",
+        "duration_s", "message_count", "topics": {name: {"type", "count", "rate_hz"}}}``
+        (``truncated``: null for a whole bag, else what was read and what is missing)."""
         return {
             "bag": str(self.path), "storage": self.storage, "compression": self.compression,
-            "complete": self.complete, "files": list(self.files),
+            "complete": self.complete,
+            "truncated": None if self.truncation is None else self.truncation.to_json(),
+            "files": list(self.files),
             "start_s": None if self.start_ns is None else float(stamp_ns_to_s(self.start_ns)),
             "duration_s": self.duration_s, "message_count": self.message_count,
             "topics": {t.name: {"type": t.msgtype, "count": t.count, "rate_hz": t.rate_hz,
@@ -100,8 +106,10 @@ class BagInfo:
         start = "-" if self.start_ns is None else f"{stamp_ns_to_s(self.start_ns):.9f}"
         lines = [f"bag:         {self.path}",
                  f"storage:     {self.storage} ({self.compression})"
-                 + ("" if self.complete else ", incomplete: no footer (stewart-emulator bag "
-                    "recover makes it whole)"),
+                 + ("" if self.complete else ", incomplete: "
+                    + ("cut off (see the warning; stewart-emulator bag recover writes a "
+                       "whole copy)" if self.truncation is not None else "no footer "
+                       "(stewart-emulator bag recover makes it whole)")),
                  f"files:       {', '.join(self.files)}",
                  f"start:       {start} s",
                  f"duration:    {self.duration_s:.3f} s",
@@ -150,23 +158,31 @@ def _stamps(path, raws: dict[str, RawTopic]) -> dict:
     return out
 
 
-def _mcap_info(src: BagSource) -> tuple[dict[str, RawTopic], str, bool]:
+def _mcap_info(src: BagSource) -> tuple[dict[str, RawTopic], str, bool, object]:
     from stewart_emulator.io.mcap_scan import scan_mcap
+    from stewart_emulator.io.source import metadata_claims
+    from stewart_emulator.io.truncation import make_truncation, mcap_cut
 
     raws: dict[str, RawTopic] = {}
     comps: set = set()
     complete = True
+    claims = metadata_claims(src)
+    cuts, spans = [], []
     for f in src.files:
         scan = scan_mcap(f)
         comps |= scan.chunk_compression
         complete = complete and scan.stats.has_footer
+        spans.append((scan.stats.messages, scan.stats.first_ns, scan.stats.last_ns))
+        cut = mcap_cut(scan, claims.files.get(f.name))
+        if cut is not None:
+            cuts.append(cut)
         for cid, ch in scan.channels.items():
             m = scan.msgs.get(cid)
             part = RawTopic(scan.msgtype(cid), m.log_ns if m else [], [])
             raws.setdefault(ch.topic, RawTopic(part.msgtype)).log_ns.extend(part.log_ns)
     named = sorted(c for c in comps if c)
     comp = " + ".join(f"{c} chunks" for c in named) or "none"
-    return raws, comp, complete
+    return raws, comp, complete, make_truncation(src.path, cuts, spans)
 
 
 def bag_info(path: str | Path) -> BagInfo:
@@ -179,16 +195,20 @@ def bag_info(path: str | Path) -> BagInfo:
     """
     src = open_source(path)
     if src.fast_path:
-        raws, comp, complete = _mcap_info(src)
+        raws, comp, complete, truncation = _mcap_info(src)
     else:
-        from stewart_emulator.io import rosbags_reader
+        from stewart_emulator.io.bag import read_checked
 
-        raws, complete = rosbags_reader.read_raw(src), True
+        got = read_checked(path)
+        raws, truncation = got.raws, got.truncation
+        complete = truncation is None
         comp = (f"{src.compression_mode} {src.compression_format}" if src.compression_mode
                 else "none")
+    complete = complete and truncation is None
     files = tuple(f.name for f in src.files)
     stamps = _stamps(path, raws) if complete else {}
-    return BagInfo(src.path, src.storage, comp, files, complete, _summaries(raws, stamps))
+    return BagInfo(src.path, src.storage, comp, files, complete, _summaries(raws, stamps),
+                   truncation)
 
 
 

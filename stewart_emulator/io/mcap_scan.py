@@ -3,11 +3,12 @@
 The scanner walks every record of an MCAP file in file order (chunks decompressed in place),
 keeps schemas, channels and messages, and stops at the first record that does not fit in the
 file: a recorder killed mid-write leaves everything before its last complete record readable.
-It never needs the summary or the footer.
+It never needs the summary or the footer.  The complete messages of a last chunk cut by the
+end of the file are read too (streaming decompression), and :class:`ScanStats` says how the
+file ends (bytes after the last whole record, footer or not, the cut chunk's own time span).
 
-With ``full=True`` it also keeps publish times, sequence numbers and channel metadata, salvages
-the complete messages of a truncated last chunk (streaming decompression), skips damaged chunks
-instead of failing, and accounts for what was lost (:class:`ScanStats`) -- what
+With ``full=True`` it also keeps publish times, sequence numbers and channel metadata, skips
+damaged chunks instead of failing, and accounts for what was lost -- what
 :mod:`stewart_emulator.io.recover` needs.
 """
 
@@ -60,8 +61,9 @@ class ChannelMsgs:
 
 @dataclass
 class ScanStats:
-    """What a (full) scan found: chunks read whole, salvaged from a cut, or damaged; bytes at
-    the end that hold no complete record; whether the file has its footer."""
+    """What a scan found: chunks read whole, salvaged from a cut, or damaged (a full scan);
+    bytes at the end that hold no complete record; whether the file has its footer; every
+    whole message record in the file (wanted or not), with its first and last log time."""
 
     chunks_ok: int = 0
     chunks_partial: int = 0
@@ -71,6 +73,9 @@ class ScanStats:
     has_footer: bool = False
     profile: str = ""
     library: str = ""
+    messages: int = 0
+    first_ns: int = 0
+    last_ns: int = 0
 
 
 @dataclass
@@ -140,6 +145,13 @@ def _string_map(buf, p: int) -> dict:
 class _Scanner:
     def __init__(self, scan: Scan, wanted: set | None, full: bool) -> None:
         self.scan, self.wanted, self.full = scan, wanted, full
+        self.n, self.lo, self.hi, self.track = 0, None, 0, True
+
+    def _span(self, log_ns: int) -> None:
+        if log_ns > self.hi:
+            self.hi = log_ns
+        if self.lo is None or log_ns < self.lo:
+            self.lo = log_ns
 
     def records(self, buf: memoryview, pos: int, end: int, nested: bool) -> int:
         """Walk records in ``buf[pos:end]``; returns where an incomplete record starts."""
@@ -152,6 +164,9 @@ class _Scanner:
                 return pos
             if op == OP_MESSAGE:
                 cid, seq, log_ns, pub_ns = unpack_from("<HIQQ", buf, body)
+                self.n += 1
+                if self.track:  # (a whole chunk's span comes from its header)
+                    self._span(log_ns)
                 m = msgs.get(cid)
                 if m is None and full and self.wanted is None and cid not in self.scan.channels:
                     m = msgs[cid] = ChannelMsgs()  # its channel record may come later
@@ -211,7 +226,7 @@ class _Scanner:
         raw = bytes(buf[p + 8: p + 8 + rlen])
         if not self.full:
             data = _decompress(comp, raw, usize)
-            self.records(memoryview(data), 0, len(data), True)
+            self._whole_chunk(memoryview(data), start_ns, end_ns)
             return
         try:
             data = _decompress(comp, raw, usize)
@@ -222,7 +237,18 @@ class _Scanner:
             stats.lost_windows_ns.append((start_ns, end_ns))
             return
         stats.chunks_ok += 1
-        self.records(memoryview(data), 0, len(data), True)
+        self._whole_chunk(memoryview(data), start_ns, end_ns)
+
+    def _whole_chunk(self, data: memoryview, start_ns: int, end_ns: int) -> None:
+        """The records of a whole chunk, its time span from its header."""
+        n, self.track = self.n, False
+        try:
+            self.records(data, 0, len(data), True)
+        finally:
+            self.track = True
+        if self.n > n:
+            self._span(start_ns)
+            self._span(end_ns)
 
     def _chunk_records(self, data: bytes) -> int:
         """Scan a salvaged chunk prefix; returns the last log time kept (0 if none)."""
@@ -235,7 +261,7 @@ class _Scanner:
     def tail(self, buf: memoryview, pos: int, end: int) -> None:
         """Account for (and salvage what can be salvaged from) the cut record at ``pos``."""
         self.scan.stats.tail_bytes = end - pos
-        if not self.full or pos + 9 > end:
+        if pos + 9 > end:
             return
         op, _ = struct.unpack_from("<BQ", buf, pos)
         if op == OP_CHUNK and end - pos > 9 + 40:
@@ -254,8 +280,9 @@ def scan_mcap(path: Path, wanted: set | None = None, full: bool = False) -> Scan
     ----------
     path : the ``.mcap`` file.
     wanted : topics whose messages to keep (None: all).
-    full : keep publish times, sequences and channel metadata; salvage a cut last chunk; skip
-        damaged chunks (counted in ``stats``) instead of raising.
+    full : keep publish times, sequences and channel metadata; skip damaged chunks (counted
+        in ``stats``) instead of raising.  Either way the complete messages of a last chunk
+        cut by the end of the file are read (streaming decompression).
 
     Raises
     ------
@@ -285,6 +312,7 @@ def scan_mcap(path: Path, wanted: set | None = None, full: bool = False) -> Scan
         raise
     if stop == len(blob) - len(MCAP_MAGIC) and bytes(buf[stop:]) == MCAP_MAGIC:
         scan.stats.tail_bytes = 0
+    scan.stats.messages, scan.stats.first_ns, scan.stats.last_ns = sc.n, sc.lo or 0, sc.hi
     return scan
 
 

@@ -36,17 +36,32 @@ def load_measurement(bags, input_topic, output_topic, dof, period_s=None, sensor
                      estimator="auto"):
     """Read the bags and reduce them to a :class:`~stewart_emulator.analysis.compare.
     Measurement`; raises BagFormatError / AnalysisError / ConfigError on bad input."""
+    return load_measurement_checked(bags, input_topic, output_topic, dof, period_s, sensor,
+                                    estimator)[0]
+
+
+def load_measurement_checked(bags, input_topic, output_topic, dof, period_s=None,
+                             sensor="average", estimator="auto", strict=False,
+                             on_truncation=None):
+    """:func:`load_measurement` and, per bag, its :class:`~stewart_emulator.io.truncation.
+    Truncation` (None for a whole bag).  Each bag's truncation is handed to
+    ``on_truncation`` (with ``strict``) as soon as the bag is read, before any analysis: the
+    CLI's warning line, or its refusal under ``--strict``."""
     from stewart_emulator.analysis.describing import most_excited_dof
     from stewart_emulator.analysis.measurement import make_run, measure
     from stewart_emulator.errors import ConfigError
-    from stewart_emulator.io.bag import read_topic
+    from stewart_emulator.io.bag import read_series
 
     if period_s is not None and not period_s > 0:
         raise ConfigError(f"--period-s must be positive, got {period_s}")
-    runs = []
+    runs, cuts = [], []
     for i, bag in enumerate(bags):
         in_topic, out_topic = resolve_topics(bag, input_topic, output_topic)
-        sp, out = read_topic(bag, in_topic), read_topic(bag, out_topic)
+        got = read_series(bag, [in_topic, out_topic])
+        cuts.append(got.truncation)
+        if on_truncation is not None:
+            on_truncation(got.truncation, strict)
+        sp, out = got.series[in_topic], got.series[out_topic]
         driven = most_excited_dof(sp)
         if dof is not None and dof != driven and not _excited(sp, dof, period_s, estimator):
             print(f"note: {dof} is not driven in {bag}; analysing the driven DOF {driven} "
@@ -59,7 +74,7 @@ def load_measurement(bags, input_topic, output_topic, dof, period_s=None, sensor
     if meas.estimator != "lines":
         from stewart_emulator.analysis.spectral import measurement_note
         print(measurement_note(meas), file=sys.stderr)
-    return meas
+    return meas, cuts
 
 
 def _excited(setpoint, dof: str, period_s: float | None, estimator: str = "lines") -> bool:

@@ -1,4 +1,4 @@
-"""Recover a truncated or footer-less MCAP recording into a complete rosbag2 bag.
+"""Recover a truncated or footer-less recording (MCAP or sqlite3) into a complete rosbag2 bag.
 
 A recorder killed by SIGKILL, an OOM kill or a power cut leaves an MCAP file without its
 summary and footer (and a ``metadata.yaml`` that still counts zero messages): this package's
@@ -7,7 +7,9 @@ scans it record by record (:mod:`.mcap_scan`), keeps every complete chunk and me
 complete messages of a cut last chunk, every schema and channel, skips damaged chunks, and
 writes a new rosbag2 directory: one MCAP file with summary, chunk index and statistics
 rebuilt, and a ``metadata.yaml`` with the true counts and times.  The report says what was
-kept and what was lost.
+kept and what was lost.  A sqlite3 recording (cut short, cut inside a page, a writer killed
+inside a transaction) is read page by page (:mod:`.sqlite_scan`) and written the same way,
+as MCAP.
 """
 
 from __future__ import annotations
@@ -45,7 +47,10 @@ class RecoveryReport:
     orphaned : complete messages dropped because their channel's definition was lost (it sat
         in a damaged chunk and the file has no summary); included in ``lost_messages``.
     tail_bytes : bytes at the end of the input that held no complete record.
-    had_footer : the input was already complete.
+    had_footer : the input was already complete (a sqlite3 input: nothing in its files said
+        otherwise).
+    notes : what the input's files said about their end (a sqlite3 input's cut pages, open
+        transaction), one sentence each.
     """
 
     source: Path
@@ -62,6 +67,7 @@ class RecoveryReport:
     orphaned: int
     tail_bytes: int
     had_footer: bool
+    notes: tuple = ()
 
     @property
     def messages(self) -> int:
@@ -80,14 +86,16 @@ class RecoveryReport:
                 "lost": {"messages": self.lost_messages, "estimate": self.lost_is_estimate,
                          "seconds": self.lost_s, "orphaned": self.orphaned,
                          "tail_bytes": self.tail_bytes},
-                "had_footer": self.had_footer}
+                "had_footer": self.had_footer, "notes": list(self.notes)}
 
     def text(self) -> str:
         """Two or three lines: what was kept, what was lost, where the recording ends."""
+        chunks = self.chunks_ok + self.chunks_partial + self.chunks_damaged
         lines = [f"recovered {_n(self.messages, 'message')} on "
-                 f"{_n(len(self.counts), 'topic')} ({self.duration_s:.3f} s, "
-                 f"{_n(self.chunks_ok + self.chunks_partial, 'chunk')}) from {self.source} "
-                 f"into {self.output}"]
+                 f"{_n(len(self.counts), 'topic')} ({self.duration_s:.3f} s"
+                 + (f", {_n(self.chunks_ok + self.chunks_partial, 'chunk')}" if chunks
+                    or not self.notes else "")
+                 + f") from {self.source} into {self.output}"]
         if self.lost_messages or self.chunks_partial or self.chunks_damaged or self.orphaned:
             about = "about " if self.lost_is_estimate else ""
             why = []
@@ -102,8 +110,12 @@ class RecoveryReport:
             lines.append(f"lost {about}{_n(self.lost_messages, 'message')} "
                          f"({self.lost_s:.3f} s of recording)"
                          + (f": {'; '.join(why)}" if why else ""))
+        elif self.notes:
+            lines.append("lost: no whole message in the input's files (what its writer still "
+                         "held in memory never reached them and cannot be counted)")
         else:
             lines.append("lost: no complete record of the input")
+        lines.extend(self.notes)
         if not self.had_footer:
             lines.append(f"the input had no footer and ends at log time "
                          f"{stamp_ns_to_s(self.end_ns):.6f} s ({self.tail_bytes} bytes after "
@@ -212,12 +224,16 @@ def recover_bag(src_path: str | Path, out_path: str | Path) -> RecoveryReport:
     src = open_source(src_path)
     out = Path(out_path)
     _check_paths(src, out)
-    if src.storage != "mcap" or src.compression_mode == "file":
+    if src.storage not in ("mcap", "sqlite3") or src.compression_mode == "file":
         raise BagFormatError(f"{src.path} is a {src.storage} bag"
                              f"{' with file compression' if src.compression_mode else ''}: "
-                             "bag recover repairs MCAP recordings (rosbags reads this one as "
-                             "it is, if it is readable)")
-    scans = [scan_mcap(f, full=True) for f in src.files]
+                             "bag recover repairs MCAP and sqlite3 recordings (rosbags reads "
+                             "this one as it is, if it is readable)")
+    notes: tuple = ()
+    if src.storage == "sqlite3":
+        scans, notes = _sqlite_scans(src)
+    else:
+        scans = [scan_mcap(f, full=True) for f in src.files]
     if not any(m.log_ns for s in scans for cid, m in s.msgs.items() if cid in s.channels):
         raise BagFormatError(f"nothing recoverable in {src.path}: no complete message on a "
                              f"known channel ({', '.join(f.name for f in src.files)})")
@@ -231,11 +247,48 @@ def recover_bag(src_path: str | Path, out_path: str | Path) -> RecoveryReport:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return _report(src, out, scans, counts, t0, t1)
+    return _report(src, out, scans, counts, t0, t1, notes)
+
+
+def _sqlite_scans(src: BagSource) -> tuple[list[Scan], tuple]:
+    """Each sqlite3 file read page by page (:mod:`.sqlite_scan`) as the records an MCAP scan
+    would have found: one schema per type (the file's own definition, else Jazzy's), one
+    channel per topic (its QoS profiles kept), the messages in write order; and one note per
+    file whose own structure says it is incomplete."""
+    from stewart_emulator.io.bag import schema_text
+    from stewart_emulator.io.mcap_scan import ChannelMsgs, ChannelRec, SchemaRec
+    from stewart_emulator.io.sqlite_scan import scan_sqlite
+    from stewart_emulator.io.truncation import sqlite_cut
+
+    scans, notes = [], []
+    for f in src.files:
+        sq = scan_sqlite(f)
+        scan = Scan(f)
+        scan.stats.has_footer = True
+        types = sorted({t[1] for t in sq.topics.values()})
+        for sid, msgtype in enumerate(types, start=1):
+            enc, text = sq.msgdefs.get(msgtype, ("ros2msg", ""))
+            if not text:
+                try:
+                    enc, text = "ros2msg", schema_text(msgtype)
+                except Exception:  # noqa: BLE001  (an unknown type keeps an empty schema)
+                    enc, text = "ros2msg", ""
+            scan.schemas[sid] = SchemaRec(sid, msgtype, enc, text.encode())
+        for tid, (name, msgtype, fmt, qos) in sorted(sq.topics.items()):
+            meta = {"offered_qos_profiles": qos} if qos else {}
+            scan.channels[tid] = ChannelRec(tid, types.index(msgtype) + 1, name, fmt, meta)
+            logs, data = sq.log_ns.get(tid, []), sq.data.get(tid, [])
+            scan.msgs[tid] = ChannelMsgs(list(logs), list(data), list(logs),
+                                         list(range(len(logs))))
+        cut = sqlite_cut(sq)
+        if cut is not None:
+            notes.append(f"{f.name} {cut.why}: its whole messages were kept")
+        scans.append(scan)
+    return scans, tuple(notes)
 
 
 def _report(src: BagSource, out: Path, scans: list[Scan], counts: dict, t0: int,
-            t1: int) -> RecoveryReport:
+            t1: int, notes: tuple = ()) -> RecoveryReport:
     stats = [s.stats for s in scans]
     windows = [w for st in stats for w in st.lost_windows_ns]
     claimed, claimed_end = _metadata_claim(src)
@@ -256,7 +309,7 @@ def _report(src: BagSource, out: Path, scans: list[Scan], counts: dict, t0: int,
         src.path, out, counts, t0, t1, sum(st.chunks_ok for st in stats),
         sum(st.chunks_partial for st in stats), sum(st.chunks_damaged for st in stats),
         lost_s, lost, estimate, orphaned, sum(st.tail_bytes for st in stats),
-        all(st.has_footer for st in stats))
+        all(st.has_footer for st in stats), notes)
 
 
 __all__ = ["RecoveryReport", "recover_bag"]

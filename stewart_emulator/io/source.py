@@ -131,6 +131,48 @@ def _from_metadata(path: Path) -> BagSource:
     return BagSource(path, storage, files, mode, fmt if mode else "", True, distro, version)
 
 
+@dataclass(frozen=True)
+class FileClaim:
+    """What ``metadata.yaml`` says one storage file holds: messages, first and last log
+    time (ns since the epoch).  A killed recorder's metadata counts zero."""
+
+    count: int
+    start_ns: int
+    end_ns: int
+
+
+@dataclass(frozen=True)
+class MetadataClaims:
+    """``metadata.yaml``'s counts: per file name, and per topic for the whole bag."""
+
+    files: dict
+    topics: dict
+
+
+def metadata_claims(src: BagSource) -> MetadataClaims:
+    """The counts ``metadata.yaml`` claims (empty when the bag has none or they cannot be
+    read: they only ever tell how much is missing, never what is read)."""
+    if not src.has_metadata:
+        return MetadataClaims({}, {})
+    try:
+        info = yaml.safe_load((src.path / "metadata.yaml").read_text())[
+            "rosbag2_bagfile_information"]
+        files = {}
+        for f in info.get("files") or []:
+            start = int(f["starting_time"]["nanoseconds_since_epoch"])
+            files[Path(str(f["path"])).name] = FileClaim(
+                int(f["message_count"]), start, start + int(f["duration"]["nanoseconds"]))
+        topics = {str(t["topic_metadata"]["name"]): int(t["message_count"])
+                  for t in info.get("topics_with_message_count") or []}
+        if not files and len(src.files) == 1:  # (older metadata: no per-file entries)
+            start = int(info["starting_time"]["nanoseconds_since_epoch"])
+            files[src.files[0].name] = FileClaim(int(info["message_count"]), start,
+                                                 start + int(info["duration"]["nanoseconds"]))
+        return MetadataClaims(files, topics)
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError):
+        return MetadataClaims({}, {})
+
+
 def _storage_files(path: Path, storage: str) -> tuple[Path, ...]:
     suffix = {v: k for k, v in _SUFFIX_STORAGE.items()}[storage]
     return tuple(sorted(path.glob(f"*{suffix}"), key=_natural_key))
@@ -162,4 +204,5 @@ def open_source(path: str | Path) -> BagSource:
                          ".bag file)")
 
 
-__all__ = ["BagSource", "open_source", "one_line", "STORAGES", "MCAP_MAGIC"]
+__all__ = ["BagSource", "open_source", "one_line", "STORAGES", "MCAP_MAGIC", "FileClaim",
+           "MetadataClaims", "metadata_claims"]

@@ -13,7 +13,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from stewart_emulator.cli.main import main
 from stewart_emulator.errors import BagFormatError
-from stewart_emulator.io.bag import BagWriter, iter_raw, read_topic, read_topics
+from stewart_emulator.io.bag import BagWriter, iter_raw, read_series, read_topic, read_topics
 from stewart_emulator.io.info import bag_info
 from stewart_emulator.io.recover import recover_bag
 from test.io import recordings as R
@@ -88,9 +88,11 @@ def test_recover_keeps_every_complete_message_of_a_cut_file(wholes, tmp_path, co
     counts = rosbags_counts(tmp_path / "fixed")
     assert counts == rep.counts
     # every complete chunk is kept; the complete messages of a cut chunk are salvaged where
-    # its compression allows (an uncompressed chunk, whole zstd/lz4 blocks)
+    # its compression allows (an uncompressed chunk, whole zstd/lz4 blocks) -- by the reader
+    # too (issue 27: a cut file is read to its last whole message), so both keep the same
     plain = sum(len(x) for x in ours_before.values())
-    assert rep.messages > plain if compression == "none" else rep.messages >= plain
+    assert rep.messages == plain
+    assert read_series(cut, ["/p", "/i"]).truncation.messages == plain
     got = read_topics(tmp_path / "fixed", ["/p", "/i"])
     ref = read_topics(bag, ["/p", "/i"])
     for t in ("/p", "/i"):
