@@ -363,11 +363,14 @@ def write_report(res: AnalysisResult, out_dir: str | Path) -> Path:
                           if not isinstance(vv, dict)}} for k, v in res.fits.items()]
     tables = [lines_table(res.df)] + [html_table([f], "fit") for f in fits]
     figs = {"bode": res.plot_bode()}
-    notes = [f"{k}: {v}" for k, v in res.meta.items()]
+    notes = [f"{k}: {v}" for k, v in res.meta.items() if k != "truncated"]
     choice = res.df.extra.get("estimator_choice")
     if choice:
         notes.insert(0, f"estimator {choice['estimator']} ({choice['requested']}): "
                         f"{choice['reason']}")
+    cut = res.meta.get("truncated")
+    if cut:  # a bag cut off mid-record: said first (io/truncation.py)
+        notes.insert(0, f"Warning: {cut['text']}")
     if res.df.extra.get("estimator", "lines") == "lines":
         figs["time_domain"] = res.plot_time()  # a periodic input's lines over its periods
     else:

@@ -13,6 +13,7 @@ import argparse
 import math
 import sys
 
+from stewart_emulator.cli.integrity import add_strict_option, announce
 from stewart_emulator.cli.paths import write_json
 from stewart_emulator.core.dofs import DOFS
 
@@ -41,21 +42,33 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--skip-periods", type=int, default=0, help="whole periods to drop at the "
                    "start (default 0; a start-up transient is dropped automatically)")
     p.add_argument("--estimator", choices=("auto", "lines", "fir"), default="auto",
-                   help="lines: a periodic test signal's lines; fir: any input (sweep, step, "
-                   "ordinary run); auto (default): lines when the input is periodic")
+                   help="lines: a periodic test signal's lines; fir: any input (sweep, chirp, "
+                   "step, ordinary run); auto (default): lines when the input holds at least "
+                   "two whole periods with 90%% of its power on the lines, else fir (the "
+                   "choice and its reason are printed and in the JSON)")
     p.add_argument("--criterion", metavar="YAML", help="motion-fidelity criterion (default: "
                    "config/criteria/advani_hosman.yaml)")
+    add_strict_option(p)
 
 
 def load_signals(bag: str, input_topic: str | None, output_topic: str | None,
                  dof: str | None):
     """Read the bag and return ``(inp, out, dof, in_domain, out_domain, meta)``."""
-    from stewart_emulator.io.bag import read_topic
+    return load_signals_checked(bag, input_topic, output_topic, dof)[0]
+
+
+def load_signals_checked(bag: str, input_topic: str | None, output_topic: str | None,
+                         dof: str | None):
+    """:func:`load_signals` and the bag's :class:`~stewart_emulator.io.truncation.
+    Truncation` (None when whole; also in ``meta["truncated"]`` as JSON)."""
+    from stewart_emulator.cli.integrity import truncation_json
+    from stewart_emulator.io.bag import read_series
 
     in_topic, out_topic = resolve_topics(bag, input_topic, output_topic)
-    inp = read_topic(bag, in_topic)
-    out = read_topic(bag, out_topic)
-    return signals_from_series(inp, out, dof, {"bag": str(bag)})
+    got = read_series(bag, [in_topic, out_topic])
+    meta = {"bag": str(bag), "truncated": truncation_json(got.truncation)}
+    return signals_from_series(got.series[in_topic], got.series[out_topic], dof,
+                               meta), got.truncation
 
 
 def signals_from_series(inp, out, dof: str | None, meta: dict | None = None):
@@ -83,8 +96,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--fb-hz must be a positive number, got {args.fb_hz}")
     model = Model.load(args.model) if args.model else None
     crit = load_criterion(args.criterion)
-    inp, out, dof, d_in, d_out, meta = load_signals(args.bag, args.input_topic,
-                                                    args.output_topic, args.dof)
+    signals, truncation = load_signals_checked(args.bag, args.input_topic, args.output_topic,
+                                               args.dof)
+    announce(truncation, args.strict)
+    inp, out, dof, d_in, d_out, meta = signals
     res = run_analysis(inp, out, dof, d_in, d_out, fb_hz=args.fb_hz, model=model,
                        criterion=crit, meta=meta, period_s=args.period_s,
                        skip_periods=args.skip_periods, estimator=args.estimator,
@@ -101,6 +116,10 @@ def run(args: argparse.Namespace) -> int:
 def print_summary(doc: dict) -> None:
     """A readable table of the lines and fits on stderr."""
     w = sys.stderr
+    choice = doc.get("estimator_choice")
+    if choice:
+        print(f"{doc['dof']}: estimator {choice['estimator']} ({choice['requested']}): "
+              f"{choice['reason']}", file=w)
     if doc.get("estimator", "lines") == "lines":
         print(f"{doc['dof']}: {doc['n_periods']} periods of {doc['period_s']:.3g} s, "
               f"noise ratio {doc['noise_ratio']:.3g}", file=w)

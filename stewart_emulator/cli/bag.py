@@ -3,8 +3,11 @@
 * ``bag info BAG [--json OUT]``: storage, compression, files, start, duration and, per topic,
   type, message count and mean rate, for every storage the analysis reads.
 * ``bag recover IN OUT [--json OUT]``: rewrite a truncated or footer-less MCAP recording (a
-  killed recorder) as a complete rosbag2 bag that rosbags, ``ros2 bag`` and Foxglove open;
-  says what was recovered and what was lost.  Never overwrites IN or an existing OUT.
+  killed recorder), or a cut sqlite3 one, as a complete rosbag2 bag that rosbags, ``ros2 bag``
+  and Foxglove open; says what was recovered and what was lost.  Never overwrites IN or an
+  existing OUT.
+* ``bag info BAG [--strict]``: a file that ends early is said (one line on stderr, and
+  ``truncated`` in the JSON); ``--strict`` refuses it.
 * ``bag import FILE --map MAP.yaml OUT [--start TIME] [--strict] [--json OUT]``: a lab's
   CSV, Parquet, HDF5 or MATLAB log as a rosbag2 MCAP bag with the standard setpoint and IMU
   messages, through a column map (docs/import.md); the source, its SHA-256, the map and the
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from stewart_emulator.cli.integrity import add_strict_option, announce
 from stewart_emulator.cli.paths import write_json
 
 COMMAND = "bag"
@@ -31,12 +35,14 @@ def configure(p: argparse.ArgumentParser) -> None:
                           "duration and per topic its type, message count and mean rate")
     info.add_argument("bag", help="rosbag2 directory, .mcap, .db3 or ROS 1 .bag file")
     info.add_argument("--json", metavar="OUT", help="write the summary as JSON ('-': stdout)")
+    add_strict_option(info)
     info.set_defaults(_bag_run=_info)
-    rec = sub.add_parser("recover", help="rewrite a truncated or footer-less MCAP recording "
-                         "as a complete rosbag2 bag", description="keep every complete chunk "
-                         "and message, schemas and channels; rebuild summary, index and "
-                         "metadata.yaml; report what was lost")
-    rec.add_argument("input", metavar="IN", help="the damaged bag (directory or .mcap)")
+    rec = sub.add_parser("recover", help="rewrite a truncated or footer-less MCAP recording, "
+                         "or a cut sqlite3 one, as a complete rosbag2 (MCAP) bag",
+                         description="keep every complete chunk and message, schemas and "
+                         "channels; rebuild summary, index and metadata.yaml; report what was "
+                         "lost (a sqlite3 file is read page by page)")
+    rec.add_argument("input", metavar="IN", help="the damaged bag (directory, .mcap or .db3)")
     rec.add_argument("output", metavar="OUT", help="bag directory to create (must not exist)")
     rec.add_argument("--json", metavar="REPORT", help="write the recovery report as JSON "
                      "('-': stdout)")
@@ -65,6 +71,7 @@ def _info(args: argparse.Namespace) -> int:
     from stewart_emulator.io.info import bag_info
 
     res = bag_info(args.bag)
+    announce(res.truncation, args.strict)
     print(res.text(), file=sys.stderr if args.json == "-" else sys.stdout)
     write_json(res.to_json(), args.json)
     return 0

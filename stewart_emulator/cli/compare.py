@@ -15,6 +15,7 @@ from pathlib import Path
 
 from stewart_emulator.cli.analyse import DEFAULT_INPUT, resolve_topics  # noqa: F401
 from stewart_emulator.io.measurement import load_measurement  # noqa: F401  (re-exported)
+from stewart_emulator.cli.integrity import add_strict_option, announce, truncation_json
 from stewart_emulator.cli.paths import write_json
 from stewart_emulator.core.dofs import DOFS
 
@@ -41,10 +42,29 @@ def add_measurement_options(p: argparse.ArgumentParser, many_bags: bool = False)
                    "sample interval centred on the stamp (an integrating digital IMU; default) "
                    "or the value at the stamp")
     p.add_argument("--estimator", choices=("auto", "lines", "fir"), default="auto",
-                   help="lines: a periodic test signal's lines; fir: any input (sweep, step, "
-                   "ordinary run); auto (default): lines when the input is periodic")
+                   help="lines: a periodic test signal's lines; fir: any input (sweep, chirp, "
+                   "step, ordinary run); auto (default): lines when the input holds at least "
+                   "two whole periods with 90%% of its power on the lines, else fir (the "
+                   "choice and its reason are printed and in the JSON)")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON ('-': stdout)")
     p.add_argument("--report", metavar="DIR", help="write an HTML report with plots to DIR")
+    add_strict_option(p)
+
+
+def load_checked(args, bags):
+    """The measurement of ``bags`` with each cut bag announced (or, ``--strict``, refused)
+    as it is read, and the report notes: the bags' truncations, then the estimator choices.
+    """
+    from stewart_emulator.io.measurement import load_measurement_checked
+
+    meas, cuts = load_measurement_checked(bags, args.input_topic, args.output_topic, args.dof,
+                                          args.period_s, args.sensor_model, args.estimator,
+                                          strict=args.strict, on_truncation=announce)
+    choices = [f"{c['run']}: estimator {c['estimator']} ({c['requested']}): {c['reason']}"
+               for c in meas.estimator_choices()]
+    for line in choices:
+        print(line, file=sys.stderr)
+    return meas, cuts, [f"Warning: {c.text()}" for c in cuts if c is not None] + choices
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -58,11 +78,12 @@ def run(args: argparse.Namespace) -> int:
     from stewart_emulator.core.model import Model
 
     models = [(Path(p).stem, Model.load(p)) for p in args.model]
-    meas = load_measurement([args.bag], args.input_topic, args.output_topic, args.dof,
-                            args.period_s, args.sensor_model, args.estimator)
+    meas, cuts, notes = load_checked(args, [args.bag])
     res = compare(meas, models)
     doc = res.to_json()
     doc["estimator"] = meas.estimator
+    doc["estimator_choices"] = meas.estimator_choices()
+    doc["truncated"] = truncation_json(cuts[0])
     for m in res.models:
         print(f"{res.dof}: {m.model:24s} error {m.error:.4f}  reduced chi2 "
               f"{m.reduced_chi2:9.3g}  lines outside {len(m.outside_hz):2d}  time RMS "
@@ -71,5 +92,5 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         from stewart_emulator.analysis.compare_report import write_compare_report
 
-        print(f"report {write_compare_report(res, args.report)}", file=sys.stderr)
+        print(f"report {write_compare_report(res, args.report, notes)}", file=sys.stderr)
     return 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from stewart_emulator.cli.integrity import add_strict_option, announce, truncation_json
 from stewart_emulator.cli.paths import write_json
 from stewart_emulator.core.dofs import DOFS
 
@@ -40,6 +41,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="largest gain of a mode inverse (default 6 dB)")
     p.add_argument("--period-s", type=float, default=None, help="test-signal period (default: "
                    "found from the input spectrum)")
+    add_strict_option(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from stewart_emulator.analysis.compensate import compensate, sensor_model
     from stewart_emulator.core.model import Model
     from stewart_emulator.errors import BagFormatError
-    from stewart_emulator.io.bag import list_topics, read_topic
+    from stewart_emulator.io.bag import list_topics, read_series
 
     target = Model.load(args.target)
     sensor = sensor_model(args.sensor)
@@ -57,13 +59,18 @@ def run(args: argparse.Namespace) -> int:
         if t not in topics:
             raise BagFormatError(f"{args.bag}: no topic {t} (topics: "
                                  f"{', '.join(sorted(topics)) or 'none'})")
-    setpoint, pose, imu = (read_topic(args.bag, t) for t in (SETPOINT_TOPIC, POSE_TOPIC,
-                                                            IMU_TOPIC))
+    got = read_series(args.bag, [SETPOINT_TOPIC, POSE_TOPIC, IMU_TOPIC])
+    announce(got.truncation, args.strict)
+    setpoint, pose, imu = (got.series[t] for t in (SETPOINT_TOPIC, POSE_TOPIC, IMU_TOPIC))
     res = compensate(setpoint, pose, imu, target, sensor, sensor_name=args.sensor,
                      dofs=args.dof, gain_limit_db=args.gain_limit_db, period_s=args.period_s)
     print(res.summary(), file=sys.stderr)
     estimators = {d: r.before_df.extra.get("estimator", "lines") for d, r in res.dofs.items()}
+    choices = {d: r.before_df.extra.get("estimator_choice") for d, r in res.dofs.items()}
     for d, r in res.dofs.items():
+        if choices[d]:
+            print(f"{d}: estimator {choices[d]['estimator']} ({choices[d]['requested']}): "
+                  f"{choices[d]['reason']}", file=sys.stderr)
         if estimators[d] == "fir":  # not a periodic test signal: say how it was measured
             from stewart_emulator.analysis.spectral import estimator_note
             print(f"{d}: {estimator_note(r.before_df)}", file=sys.stderr)
@@ -73,22 +80,28 @@ def run(args: argparse.Namespace) -> int:
     doc["bag"] = str(args.bag)
     doc["written"] = str(args.write_model)
     doc["estimator"] = estimators
+    doc["estimator_choice"] = choices
+    doc["truncated"] = truncation_json(got.truncation)
     write_json(doc, args.json)
     if args.report:
+        warn = [f"Warning: {got.truncation.text()}"] if got.truncation is not None else []
         for d, r in res.dofs.items():
-            path = _report(Path(args.report) / d, d, r, target)
+            path = _report(Path(args.report) / d, d, r, target, warn)
             print(f"report {path}", file=sys.stderr)
     return 0
 
 
-def _report(out_dir, dof, r, target):
+def _report(out_dir, dof, r, target, warn=()):
     from stewart_emulator.analysis.compensate import write_fidelity_report
     from stewart_emulator.analysis.report import html_table
 
     rows = [{"freq_hz": b.freq_hz, "before gain dB": b.gain_db, "before phase deg": b.phase_deg,
              "after gain dB (pred.)": a.gain_db, "after phase deg (pred.)": a.phase_deg}
             for b, a in zip(r.before, r.after)]
-    notes = [f"host: {r.host.describe()}",
+    choice = r.before_df.extra.get("estimator_choice")
+    notes = [*warn] + ([f"estimator {choice['estimator']} ({choice['requested']}): "
+                        f"{choice['reason']}"] if choice else []) + [
+             f"host: {r.host.describe()}",
              f"error against the target {r.error_before:.3g} -> {r.error_after:.3g} "
              "(predicted: measured host lines times the new emulator model)"]
     return write_fidelity_report(out_dir, dof, [r.before_df, r.after_df],

@@ -13,7 +13,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from stewart_emulator.cli.compare import add_measurement_options, load_measurement
+from stewart_emulator.cli.compare import (  # noqa: F401  (load_measurement re-exported)
+    add_measurement_options, load_checked, load_measurement)
+from stewart_emulator.cli.integrity import truncation_json
 from stewart_emulator.cli.paths import write_json
 
 COMMAND = "diagnose"
@@ -40,12 +42,14 @@ def run(args: argparse.Namespace) -> int:
 
     model = Model.load(args.model)
     host = host_model(args.host)
-    meas = load_measurement(args.bag, args.input_topic, args.output_topic, args.dof,
-                            args.period_s, args.sensor_model, args.estimator)
+    meas, cuts, notes = load_checked(args, args.bag)
     d = diagnose(meas, model, host=host)
     print(d.summary(), file=sys.stderr)
     doc = d.to_json()
     doc["estimator"] = meas.estimator
+    doc["estimator_choices"] = meas.estimator_choices()
+    doc["truncated"] = ([truncation_json(c) for c in cuts] if len(cuts) > 1
+                        else truncation_json(cuts[0]))
     write_json(doc, args.json)
     if args.write_model:
         new = d.applied_model()
@@ -54,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if args.write_test:
         _write_test(d, args)
     if args.report:
-        _report(meas, model, d, args.report)
+        _report(meas, model, d, args.report, notes)
     return 0
 
 
@@ -76,7 +80,7 @@ def _write_test(d, args) -> None:
     print(f"test {args.write_test}: {test['text']}", file=sys.stderr)
 
 
-def _report(meas, model, d, out_dir) -> None:
+def _report(meas, model, d, out_dir, notes=()) -> None:
     from stewart_emulator.analysis.compare import compare
     from stewart_emulator.analysis.compare_report import write_diagnosis_report
 
@@ -85,4 +89,4 @@ def _report(meas, model, d, out_dir) -> None:
         both = d.next.candidate.apply(d.applied_model(), d.next.params, d.dof)
         models.append(("after both", both))
     res = compare(meas, models)
-    print(f"report {write_diagnosis_report(res, d, out_dir)}", file=sys.stderr)
+    print(f"report {write_diagnosis_report(res, d, out_dir, notes)}", file=sys.stderr)
