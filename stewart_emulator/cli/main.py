@@ -17,7 +17,7 @@ from stewart_emulator.errors import StewartError
 
 #: Subcommand modules in help order (a module not present in this build is skipped).
 COMMANDS = ("demo", "run", "analyse", "characterize", "compare", "diagnose", "compensate",
-            "table5", "figures", "bag", "bench", "campaign", "omct", "fly", "cues")
+            "table5", "figures", "bag", "bench", "campaign", "omct", "fly", "cues", "cueing")
 
 
 class _HelpFormatter(argparse.HelpFormatter):
