@@ -180,3 +180,21 @@ def test_jsbsim_step_cost_back_to_back_and_paced():
     assert rate == pytest.approx(120.0)
     # a step is well inside a 120 Hz period either way (8333 us), on a loaded machine too
     assert 0 < hot < 2000 and 0 < paced < 4000
+
+
+def test_a_users_script_and_aircraft_directory(tmp_path):
+    import shutil
+
+    root = data_root()
+    plane = tmp_path / "planes" / "c172x"
+    shutil.copytree(root / "aircraft" / "c172x", plane)
+    script = tmp_path / "my_takeoff.xml"
+    shutil.copy(root / "scripts" / "c1724.xml", script)
+    f = Flight(FlightConfig(str(script), aircraft=str(plane), duration_s=1.0))
+    assert f.script_path == script.resolve() and "172" in f.aircraft_name
+    while f.step():
+        pass
+    ref = Flight(FlightConfig("c1724", duration_s=1.0))
+    while ref.step():
+        pass
+    assert f.imu_floats() == ref.imu_floats()  # the same aircraft from elsewhere, same flight

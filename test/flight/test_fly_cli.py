@@ -48,3 +48,23 @@ def test_cues_needs_a_vehicle_input(tmp_path, capsys):
     assert main(["cues", str(bag)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "/vehicle/imu" in err[0]
+
+
+def test_a_flight_file_gives_the_flight_and_the_chain(tmp_path):
+    import argparse
+
+    from stewart_emulator.cli.fly import configure, flight_from_args
+
+    f = tmp_path / "flight.yaml"
+    f.write_text("name: kick\nmodel: models/mpi_reduced_fb5.yaml\nrate_hz: 200\n"
+                 "command_rate_hz: 200\nimu: {profile: ideal, rate_hz: 200}\n"
+                 "cueing: mpi_jsbsim_flights\nhold_s: 2.5\n"
+                 "flight: {script: rudder_kick, start_s: 0.5, duration_s: 6}\n")
+    p = argparse.ArgumentParser()
+    configure(p)
+    cfg, hold, sc = flight_from_args(p.parse_args([str(f), "--duration-s", "4"]))
+    assert (cfg.script, cfg.start_s, cfg.duration_s, hold) == ("rudder_kick", 0.5, 4.0, 2.5)
+    assert sc.rate_hz == 200 and sc.imu.name == "ideal" and sc.cueing.name == "mpi_jsbsim_flights"
+    cfg, hold, sc = flight_from_args(p.parse_args(["c1723", "--rate-hz", "100",
+                                                   "--cueing", "mpi_table1"]))
+    assert cfg.script == "c1723" and hold == 5.0 and sc.command_rate_hz == 100.0
