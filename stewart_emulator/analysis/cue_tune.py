@@ -23,7 +23,6 @@ base preset; orders, dampings, ``omega_b`` and the tilt's rate and angle limits 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from typing import Sequence
 

@@ -5,7 +5,6 @@ held, a pilot's Joy driving the controls; the parameter file and the process."""
 
 from __future__ import annotations
 
-import math
 import subprocess
 import sys
 import time
@@ -199,4 +198,3 @@ def test_help_and_a_bad_script_in_its_own_process(capsys):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines()[-1].startswith("error: no JSBSim script")
-    assert math.isfinite(1.0)
