@@ -200,6 +200,8 @@ def _stop_measured(ex, emu, probe, t_stop: float) -> dict:
     pv, pa = assert_inside_table1(probe, t_stop)
     assert abs(probe.poses[-1][1][2] - SETTLED_HEAVE) < 1e-9
     assert lifecycle_label(ex, probe) == "inactive"
+    print(f"emergency stop: at rest {1e3 * (rest - t_stop):.0f} ms after the request, peak "
+          f"|a| {np.round(pa, 3).tolist()} m/s^2 (rad/s^2), peak |v| {np.round(pv, 3).tolist()}")
     return {"time_to_rest_s": rest - t_stop, "peak_acc": pa}
 
 
