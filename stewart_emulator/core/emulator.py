@@ -378,8 +378,7 @@ class Emulator:
         pushed in its limited form and counted in ``guard.limited``.
         """
         if self.motion is not None and not self.motion.engaged:
-            rej = self.guard.rejected
-            rej["not_engaged"] = rej.get("not_engaged", 0) + 1
+            self.refuse("not_engaged")
             return False
         try:
             t = float(t_s)
@@ -391,6 +390,10 @@ class Emulator:
         if self._handover is not None and self._handover[0] is None and len(self.buffer):
             self._handover[0] = float(self.buffer._t[0])
         return res.accepted
+
+    def refuse(self, reason: str) -> None:
+        """Count a setpoint refused before the guard saw it (``rejected_<reason>``)."""
+        self.guard.rejected[reason] = self.guard.rejected.get(reason, 0) + 1
 
     def advance_to(self, now_s: float) -> list[TickOutput]:
         """Compute every tick with stamp <= ``now_s`` whose input has arrived (or has been

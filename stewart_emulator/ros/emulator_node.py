@@ -408,7 +408,7 @@ class EmulatorNode(LifecycleNode):
         if not self.commander.admit(SETPOINT_TOPIC, info):
             return
         if not self.motion.engaged:
-            self.emulator.push_setpoint(0.0, None)  # counted: rejected_not_engaged
+            self.emulator.refuse("not_engaged")  # counted: rejected_not_engaged
             if not self.not_engaged_logged:
                 self.not_engaged_logged = True
                 self.get_logger().warning(f"setpoints refused while {self.motion.describe()}"
