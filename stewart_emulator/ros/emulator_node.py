@@ -18,7 +18,7 @@ Unconfigured and inactive it holds the settled pose (``settled_pose``) and takes
 ``activate`` engages (rises to neutral inside Table 1, then follows its commander);
 ``deactivate`` parks (back to settled); an emergency stop (service ``~/estop``, or ``true``
 on the latched topic ``stewart/estop``) brakes from any state, settles and latches until
-``~/reset_estop``.  ``autostart`` (default true) configures and engages at start.  It obeys
+``~/reset``.  ``autostart`` (default true) configures and engages at start.  It obeys
 one commander (``source``, or the first publisher whose setpoint it took,
 ``ros/commander.py``); every other publisher is ignored, counted and named.  The state is
 published on ``stewart/motion_base/state`` (latched) and on ``/diagnostics``.
@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from lifecycle_msgs.msg import Transition
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
@@ -201,7 +202,8 @@ class EmulatorNode(LifecycleNode):
         self.refusals = 0
         self.not_engaged_logged = False
         self.create_service(Trigger, "~/estop", self._on_estop_service)
-        self.create_service(Trigger, "~/reset_estop", self._on_reset_service)
+        self.create_service(Trigger, "~/reset", self._on_reset_service)
+        self.create_service(Trigger, "~/handover", self._on_handover_service)
         self.create_subscription(Bool, ESTOP_TOPIC, self._on_estop_topic, LATCHED_QOS)
         self.estop_pressed = False
         self.shutting_down = False
@@ -322,6 +324,23 @@ class EmulatorNode(LifecycleNode):
         self.get_logger().info("emergency stop reset: parked (engage with activate)")
         self._publish_state()
         resp.success, resp.message = True, "reset: parked"
+        return resp
+
+    def _on_handover_service(self, req, resp):
+        """``~/handover``: obey the one other node that publishes setpoints now (a second
+        simulator started to take over); refused when there is none or more than one (then
+        name it with the ``source`` parameter)."""
+        others = sorted(self.commander.publishers() - {self.commander.name})
+        if len(others) != 1:
+            resp.success = False
+            resp.message = self.refuse_request("handover", (
+                f"{len(others)} other nodes publish setpoints ({', '.join(others) or 'none'}); "
+                "name the new commander with the parameter 'source'"))
+            return resp
+        res = self.set_parameters([Parameter("source", value=others[0])])[0]
+        resp.success = res.successful
+        resp.message = (f"obeying {others[0]}" if res.successful else
+                        self.refuse_request("handover", res.reason))
         return resp
 
     def _publish_state(self) -> None:

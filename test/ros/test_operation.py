@@ -63,8 +63,9 @@ class Probe(Node):
         self.change = self.create_client(ChangeState, "/emulator_node/change_state")
         self.get = self.create_client(GetState, "/emulator_node/get_state")
         self.estop = self.create_client(Trigger, "/emulator_node/estop")
-        self.reset = self.create_client(Trigger, "/emulator_node/reset_estop")
+        self.reset = self.create_client(Trigger, "/emulator_node/reset")
         self.set_params = self.create_client(SetParameters, "/emulator_node/set_parameters")
+        self.handover = self.create_client(Trigger, "/emulator_node/handover")
 
     def _pose(self, m):
         t, pose, _ = cv.msg_to_pose(m)
@@ -402,7 +403,21 @@ def test_handover_by_service_crossfades_and_a_handover_to_nobody_is_refused():
         spin_for(ex, 1.5)
         assert emu.commander.name == "/holder_b" and "/holder_a" in emu.commander.ignored
         limited = emu.emulator.safety_stats()["limited_ticks"] - limited
+        # ~/handover (Trigger): to the one other publisher; with two others it is refused
+        holder_c = add(Holder(ctx, "holder_c", 0.01))
+        assert spin_until(ex, lambda: "/holder_c" in emu.commander.publishers(), 5.0)
+        r = call(ex, probe.handover, Trigger.Request())
+        assert not r.success and "2 other nodes" in r.message, r.message
+        ex.remove_node(holder_c)
+        holder_c.destroy_node()
+        assert spin_until(ex, lambda: "/holder_c" not in emu.commander.publishers(), 5.0)
+        r = call(ex, probe.handover, Trigger.Request())
+        assert r.success and "/holder_a" in r.message, r.message
+        assert emu.commander.name == "/holder_a"
+        spin_for(ex, 1.5)
+        assert abs(probe.poses[-1][1][2] - 0.02) < 1e-4
     h = probe.heave_since(t_h)
+    h = h[h[:, 0] <= t_h + 1.5]
     assert abs(h[-1, 1] + 0.03) < 1e-4  # follows b
     # smooth: speed and acceleration inside Table 1, the limiter never needed
     assert_inside_table1(probe, t_h)
