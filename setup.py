@@ -60,6 +60,8 @@ setup(
             "player_node = stewart_emulator.ros.player_node:main",
             "cueing_node = stewart_emulator.ros.cueing_node:main",
             "flight_node = stewart_emulator.ros.flight_node:main",
+            # the interface's name for it (INTERFACE.md, "Being added"): the same node
+            "jsbsim_node = stewart_emulator.ros.flight_node:main",
             "stewart-emulator = stewart_emulator.cli.main:main",
         ],
     },
