@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from statistics import NormalDist
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
@@ -173,6 +174,18 @@ def group_of(test: OmctTest) -> str:
     return next(g for g, drives in GROUPS.items() if test.drive in drives)
 
 
+#: A recording of the one-at-a-time drive: ``test<N>``, test N alone.
+ONE_TEST_GROUP = re.compile(r"^test(\d+)$")
+
+
+def tests_of_group(group: str, drives: Sequence[str]) -> list[OmctTest]:
+    """The tests recording ``group`` (its ``drives``) measures (:meth:`OmctPlan.tests_of`)."""
+    m = ONE_TEST_GROUP.match(group)
+    if m:
+        return [test_by_name(m.group(1))]
+    return [t for t in TESTS if t.drive in drives]
+
+
 # --- the chain's prediction --------------------------------------------------------------------
 
 
@@ -288,9 +301,26 @@ class OmctPlan:
     amplitudes: dict
     timing: OmctTiming
 
+    @property
+    def groups(self) -> dict[str, tuple[str, ...]]:
+        """The recordings and the drives of each (the keys of :attr:`amplitudes`):
+        :data:`GROUPS` for the grouped drive, ``test<N>`` with one drive each for the
+        one-at-a-time drive (``analysis/omct_plan.py``)."""
+        return {g: tuple(a) for g, a in self.amplitudes.items()}
+
+    def tests_of(self, group: str) -> list[OmctTest]:
+        """The tests a recording measures: ``test<N>`` test N alone; a group of
+        :data:`GROUPS` every test driven by one of its drives."""
+        return tests_of_group(group, self.groups[group])
+
+    @property
+    def one_at_a_time(self) -> bool:
+        """Each test driven alone, one recording per test (no drives at once)."""
+        return all(ONE_TEST_GROUP.match(g) for g in self.amplitudes)
+
     def motion(self, group: str) -> VehicleMotion:
         tracks = tuple(tuple(self.timing.sine(d, w, a) for w, a in zip(
-            self.omegas, self.amplitudes[group][d])) for d in GROUPS[group])
+            self.omegas, self.amplitudes[group][d])) for d in self.groups[group])
         return VehicleMotion(tracks, gap_s=self.timing.gap_s)
 
     def windows(self, group: str) -> list[tuple[float, float, float]]:
@@ -650,6 +680,21 @@ class OmctResult:
         return dataclasses.replace(self, boundaries=boundaries)
 
     @property
+    def drive(self):
+        """How the tests were driven (``analysis/omct_plan.py`` :class:`Drive`, from
+        ``meta['drive']``; a run that does not say was grouped at the project's
+        amplitudes)."""
+        from stewart_emulator.analysis.omct_plan import Drive, grouped_drive
+
+        d = self.meta.get("drive")
+        return Drive.from_dict(d) if d else grouped_drive(
+            [t for t in TESTS if t.name in self.lines])
+
+    def departures(self) -> list[str]:
+        """The departures from ICAO 9625 that remain for the drive used."""
+        return self.drive.departures()
+
+    @property
     def n_checked(self) -> int:
         """The checked lines (predicted gain at least :data:`CHECK_GAIN`)."""
         return sum(ln.checked for lines in self.lines.values() for ln in lines)
@@ -808,6 +853,7 @@ class OmctResult:
                 "all_agree": self.all_agree, "family_alpha": FAMILY_ALPHA,
                 "line_level": self.line_level(), "summary": self.summary(),
                 "counters": self.counters, "meta": self.meta,
+                "drive": self.drive.to_dict(),
                 "n_checked": self.n_checked,
                 "tolerance": {"gain_db": TOL_DB, "phase_deg": TOL_DEG,
                               "check_gain": CHECK_GAIN,
@@ -854,7 +900,8 @@ def reduce_run(vehicle: TimeSeries, cabin: TimeSeries, plan: OmctPlan, group: st
     ``vehicle`` and ``cabin`` are the Imu series (:data:`stewart_emulator.io.cdr.FIELDS`
     columns) of the vehicle and of the cabin IMU; ``start_s`` the stamp of the motion's t = 0.
     """
-    tests = [t for t in (tests or TESTS) if group_of(t) == group]
+    mine = {t.name for t in plan.tests_of(group)}
+    tests = [t for t in (tests or TESTS) if t.name in mine]
     out: dict = {t.name: [] for t in tests}
     tv, tc = vehicle.t_s - start_s, cabin.t_s - start_s
     windows = plan.windows(group)
@@ -880,7 +927,10 @@ def simulate_omct(chain: CueingChain, plan: OmctPlan, rate_hz: float, seed: int 
                   ) -> OmctResult:
     """Every group of ``plan`` through :func:`simulate_chain`, reduced by :func:`reduce_run`."""
     lines: dict = {}
-    for g in GROUPS:
+    for g in plan.groups:
+        if tests is not None and not {t.name for t in tests} & {
+                t.name for t in plan.tests_of(g)}:
+            continue  # a recording of none of the tests asked for
         veh, cab = simulate_chain(chain, plan.motion(g), rate_hz, seed=seed)
         lines.update(reduce_run(veh, cab, plan, g, 0.0, chain, tests))
     return OmctResult(lines, chain, {}, meta or {})

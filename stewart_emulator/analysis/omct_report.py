@@ -211,7 +211,7 @@ def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
     the verdict and the header (what ran, the criterion, the boundaries, the departures from
     ICAO 9625), each test's gain and phase plot on one grid, the Nichols view of the direct
     tests, then the tables (summary, each test's lines, the Nichols regions, the counters)."""
-    from stewart_emulator.analysis.omct import ICAO_DEPARTURES, TESTS
+    from stewart_emulator.analysis.omct import TESTS
 
     if boundaries is not None:
         result = result.with_boundaries(boundaries)
@@ -222,7 +222,8 @@ def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
 
     head = [f"<p class='verdict {'pass' if result.ok else 'fail'}'>"
             f"{html.escape(result.verdict())}</p>"]
-    n = [f"{k}: {v}" for k, v in result.meta.items()] + list(notes)
+    n = [result.drive.describe()]
+    n += [f"{k}: {v}" for k, v in result.meta.items() if k != "drive"] + list(notes)
     n.append(f"criterion {crit.name}{' (approximate boundaries)' if crit.approximation else ''}"
              f": {crit.source}")
     if boundaries:
@@ -230,9 +231,11 @@ def write_report(result, out_dir: str | Path, boundaries: Mapping | None = None,
     else:
         n.append("no OMCT boundaries given (--boundaries FILE): none ship with the package")
     head += [f"<p class='note'>{html.escape(x)}</p>" for x in n]
-    head.append("<p class='note'><b>Departures from ICAO 9625</b> (docs/cueing.md):</p>"
-                "<ul class='note'>" + "".join(f"<li>{html.escape(x)}</li>"
-                                              for x in ICAO_DEPARTURES) + "</ul>")
+    head.append("<p class='note'><b>Departures from ICAO 9625</b> that remain for this "
+                f"drive ({'one at a time' if result.drive.one_at_a_time else 'grouped'}; "
+                "docs/cueing.md):</p><ul class='note'>"
+                + "".join(f"<li><b>{html.escape(t)}</b>: {html.escape(x)}</li>"
+                          for t, x in result.drive.departure_items()) + "</ul>")
 
     grid = []
     for t in TESTS:

@@ -53,6 +53,18 @@ def configure(p: argparse.ArgumentParser) -> None:
                    "numbers 1-10; default: all)")
     p.add_argument("--sequential", action="store_true", help="run the test groups one after "
                    "the other, twice as long (default: at once, each in its own namespace)")
+    p.add_argument("--one-at-a-time", action="store_true", help="drive each test alone, "
+                   "as ICAO 9625 does: one recording per test, one DOF at one frequency, "
+                   "nothing else moving (default: grouped, each group's three drives at "
+                   "once); on the pipeline two recordings at a time, each on its own "
+                   "pipeline. Its motion, as planned (not measured): 146.7 min (about 2 h 27 "
+                   "min) over the ten tests and 12 frequencies, 72.9 min with --quick, "
+                   "293.5 min with --sequential; --tests plans only those tests")
+    p.add_argument("--amplitudes", metavar="FILE", help="with --one-at-a-time: the drive "
+                   "amplitudes per test (YAML: a unit, one value per frequency or a single "
+                   "one; format in docs/cueing.md), e.g. ICAO 9625's tables as you hold "
+                   "them (none ship: not available to this project); tests the file leaves "
+                   "out get the project's per-chain amplitudes, and the report says which")
     p.add_argument("--dry-run", action="store_true", help="simulate the chain without ROS "
                    "(no bags; the report says so)")
     p.add_argument("--reduce", metavar="RUN_DIR", help="reduce and report a recorded run "
@@ -88,14 +100,43 @@ def _scenario(args):
 
 
 def _plan(args, chain):
+    """The plan and its :class:`~stewart_emulator.analysis.omct_plan.Drive`."""
     from stewart_emulator.analysis.omct import (
-        FULL_TIMING, OMCT_OMEGA_RAD_S, QUICK_TIMING, plan_omct)
+        FULL_TIMING, OMCT_OMEGA_RAD_S, QUICK_TIMING, plan_omct, test_by_name)
+    from stewart_emulator.analysis.omct_plan import (
+        grouped_drive, over_table1, plan_one_at_a_time)
 
     omegas = [w for w in OMCT_OMEGA_RAD_S if args.omega_min <= w <= args.omega_max]
     if not omegas:
         raise ConfigError(f"no OMCT frequency in [{args.omega_min:g}, {args.omega_max:g}] "
                           "rad/s")
-    return plan_omct(chain, omegas, QUICK_TIMING if args.quick else FULL_TIMING)
+    timing = QUICK_TIMING if args.quick else FULL_TIMING
+    tests = [test_by_name(t) for t in args.tests] if args.tests else None
+    if not args.one_at_a_time:
+        return plan_omct(chain, omegas, timing), grouped_drive(tests)
+    plan, drive = plan_one_at_a_time(chain, omegas, timing, args.amplitude_file, tests)
+    for name, w, share in over_table1(chain, plan):
+        print(f"warning: test {name} at {w:.3g} rad/s: the emulated platform's predicted "
+              f"motion takes {share:.2f} of Table 1: the chain limits there and the "
+              "closed-form prediction does not hold", file=sys.stderr)
+    return plan, drive
+
+
+def _amplitudes(args):
+    """The amplitude file, read (or refused, one line) before anything runs."""
+    from stewart_emulator.analysis.omct_plan import load_amplitudes
+
+    if args.amplitudes and not args.one_at_a_time:
+        raise ConfigError("--amplitudes drives each test alone: give --one-at-a-time too")
+    if args.amplitudes and args.reduce:
+        raise ConfigError("--amplitudes plans a run: a reduction reads its recorded plan")
+    return load_amplitudes(args.amplitudes) if args.amplitudes else None
+
+
+def _print_drive(drive) -> None:
+    print(drive.describe(), file=sys.stderr)
+    print("departures from ICAO 9625 that remain (the report's header, docs/cueing.md): "
+          + "; ".join(t for t, _ in drive.departure_items()), file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -111,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
     elif not (args.dry_run or args.reduce):
         environment_domain_id()  # what the run would take: refused now, not after discovery
     bounds = load_boundaries(args.boundaries) if args.boundaries else None
+    args.amplitude_file = _amplitudes(args)
     out = Path(args.reduce or args.out)
     if args.dry_run:
         result = _dry_run(args)
@@ -119,9 +161,10 @@ def run(args: argparse.Namespace) -> int:
             sc = _scenario(args)
             washout = load_washout(args.cueing)
             chain = CueingChain(washout, sc.model, sc.host, sc.imu)
-            plan = _plan(args, chain)
+            plan, drive = _plan(args, chain)
             runs = _record(args, sc, washout, plan, out)
             save_run(out, chain, plan, runs, {
+                "drive": drive.to_dict(),
                 "scenario": sc.name, "preset": str(args.cueing), "rate_hz": sc.rate_hz,
                 "imu_rate_hz": sc.imu_rate_hz, "timing": "quick" if args.quick else "full",
                 "recorded": "real nodes on DDS, MCAP bags " + ", ".join(
@@ -129,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
         result = reduce_recording(out, args.tests)
     result = result.with_boundaries(bounds)
     report = write_report(result, out / "report", criterion_path=args.criterion)
+    _print_drive(result.drive)
     for row in result.summary():
         inside = row.get("inside boundaries", "")
         extra = ("" if bounds is None else f"; boundaries: {inside}"
@@ -151,16 +195,24 @@ def _record(args, sc, washout, plan, out: Path):
     from stewart_emulator.cli.progress import Progress
     from stewart_emulator.ros.omct_runner import run_omct
 
-    groups = ("rotation", "translation")
-    total = sum(plan.duration_s(g) for g in groups) if args.sequential else max(
-        plan.duration_s(g) for g in groups)
-    print(f"OMCT: {len(plan.omegas)} frequencies, {', '.join(groups)} groups, about "
-          f"{total + sc.lead_s + sc.tail_s:.0f} s in real time; {washout.describe()} -> "
-          f"{sc.model.describe()} -> host {sc.host.describe()} -> {sc.imu.name}",
-          file=sys.stderr)
+    from stewart_emulator.analysis.omct_plan import batches
+
+    todo = batches(plan, args.sequential)
+    lengths = [sc.lead_s + max(plan.duration_s(g) for g in b) + sc.tail_s for b in todo]
+    total = sum(lengths)
+    what = (f"{len(plan.groups)} recordings, one test each, {len(todo[0])} at a time"
+            if plan.one_at_a_time else ", ".join(plan.groups) + " groups")
+    print(f"OMCT: {len(plan.omegas)} frequencies, {what}, about {total:.0f} s in real time "
+          f"(planned); {washout.describe()} -> {sc.model.describe()} -> host "
+          f"{sc.host.describe()} -> {sc.imu.name}", file=sys.stderr)
     prog = Progress("omct", total=1.0)
-    runs = run_omct(sc, washout, plan, out, groups, concurrent=not args.sequential,
-                    domain_id=args.domain_id, progress=prog.fraction)
+    runs, done = [], 0.0
+    for b, length in zip(todo, lengths):
+        runs += run_omct(sc, washout, plan, out, b, concurrent=True,
+                         domain_id=args.domain_id,
+                         progress=lambda f, d=done, n=length: prog.fraction(
+                             min(1.0, (d + f * n) / total)))
+        done += length
     prog.finish(", ".join(f"{r.group}: {r.bag}" for r in runs))
     from stewart_emulator.ros.omct_runner import starved
 
@@ -178,7 +230,8 @@ def _dry_run(args):
 
     sc = _scenario(args)
     chain = CueingChain(load_washout(args.cueing), sc.model, sc.host, sc.imu)
-    plan = _plan(args, chain)
+    plan, drive = _plan(args, chain)
     tests = [test_by_name(t) for t in args.tests] if args.tests else None
     return simulate_omct(chain, plan, sc.rate_hz, seed=sc.imu_seed, tests=tests, meta={
+        "drive": drive.to_dict(),
         "recorded": "NO: a dry run (the chain simulated without ROS)", "preset": args.cueing})
