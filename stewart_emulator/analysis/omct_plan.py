@@ -27,7 +27,6 @@ from stewart_emulator.analysis.omct import (
     BOUND_OMEGA_SLACK, FULL_TIMING, ICAO_DEPARTURES, OMCT_OMEGA_RAD_S, TESTS, CueingChain,
     OmctPlan, OmctTest, OmctTiming, group_of, plan_omct, test_by_name)
 from stewart_emulator.core.dofs import dof_index
-from stewart_emulator.core.frames import GRAVITY_M_S2
 from stewart_emulator.core.safety import MPI_AXIS_LIMITS
 from stewart_emulator.errors import ConfigError
 
@@ -39,7 +38,10 @@ ROTATION_UNITS: dict[str, tuple[float, int]] = {
     "rad": (1.0, 0), "deg": (math.pi / 180, 0),
     "rad/s": (1.0, 1), "deg/s": (math.pi / 180, 1),
     "rad/s^2": (1.0, 2), "deg/s^2": (math.pi / 180, 2)}
-TRANSLATION_UNITS: dict[str, tuple[float, int]] = {"m/s^2": (1.0, 0), "g": (GRAVITY_M_S2, 0)}
+#: ``g`` is the unit, standard gravity 9.80665 m/s^2 (not the model's gravity constant).
+STANDARD_GRAVITY_M_S2 = 9.80665
+TRANSLATION_UNITS: dict[str, tuple[float, int]] = {"m/s^2": (1.0, 0),
+                                                   "g": (STANDARD_GRAVITY_M_S2, 0)}
 #: The keys of a test's entry in an amplitude file.
 AMPLITUDE_KEYS = ("unit", "amplitude", "omega_rad_s")
 #: Short names of the departures (the terminal's list; the docs' bold titles), in the order
