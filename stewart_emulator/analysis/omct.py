@@ -23,8 +23,10 @@ drives: tests 1, 2, 3, 7, 8) and the translation group (surge, sway, heave: 4, 5
 the chain is linear and decoupled between them, and products of simultaneous drives fall on
 2 omega and 0.  Heave does not run beside the rotations: the Euler kinematics of three
 simultaneous rotations give the cabin a small pitch offset, which turns the heave channel's
-tiny low-frequency response into a false reading.  Where this departs from ICAO 9625:
-:data:`ICAO_DEPARTURES`.
+tiny low-frequency response into a false reading.  ``omct --one-at-a-time`` drives each test
+alone instead (``analysis/omct_plan.py``: one recording per test, the user's amplitudes where
+given).  Where this departs from ICAO 9625: :data:`ICAO_DEPARTURES` (grouped), what remains of
+them for the drive used: :meth:`OmctResult.departures`.
 
 Words: a line is *checked* when its predicted gain is at least -20 dB (:data:`CHECK_GAIN`); a
 checked line *agrees* or not by one criterion (:meth:`OmctResult.criterion`); the OMCT passes
@@ -77,12 +79,14 @@ FAMILY_ALPHA = 0.05
 ICAO_DEPARTURES = (
     "Amplitudes are chosen per chain (the largest it allows: the platform within 15 % of "
     "Table 1, the tilt within half its limits, at most 0.1 rad, 0.5 rad/s, 2 m/s²), not taken "
-    "from ICAO 9625's tables (not consulted): a linear chain's gain and phase do not depend on "
-    "them, a limited one's would.",
+    "from ICAO 9625's tables (not available here; --one-at-a-time --amplitudes FILE drives "
+    "each test at a file's): a linear chain's gain and phase do not depend on them, a limited "
+    "one's would.",
     "Tests run in two groups, each group's drives at once at the same frequency (pitch, roll, "
     "yaw; surge, sway, heave), not one test at a time: noise-free at 0.1-0.63 rad/s, roll "
     "reads up to -0.05 dB and +0.24 deg off the prediction driven with pitch and yaw, "
-    "against -0.01 dB and +0.05 deg alone (the Euler kinematics of simultaneous rotations).",
+    "against -0.01 dB and +0.05 deg alone (the Euler kinematics of simultaneous rotations; "
+    "--one-at-a-time drives each test alone).",
     "The check is the chain against its own closed-form prediction, with this project's "
     "tolerance (0.5 dB and 3 deg beyond each line's interval); ICAO 9625's fidelity "
     "boundaries are the user's (--boundaries), none ship.",
