@@ -253,3 +253,43 @@ def test_the_docs_show_the_amplitude_format_and_the_drive():
     block = block[:block.index("```")]
     assert yaml.safe_load(block) == yaml.safe_load(AMPS)  # the tests' file is the docs'
     assert "--one-at-a-time" in text and "not available to this project" in text
+
+
+def test_an_amplitude_beyond_table1_is_warned_of(tmp_path, capsys):
+    f = tmp_path / "big.yaml"
+    f.write_text("tests: {roll: {unit: deg, amplitude: 20}}")
+    rc, _, err = _dry(tmp_path, "o", "--quick", "--rate-hz", "100", "--omega-min", "10",
+                      "--tests", "roll", "--one-at-a-time", "--amplitudes", str(f),
+                      capsys=capsys)
+    assert rc in (0, 4)
+    warn = [ln for ln in err.splitlines() if ln.startswith("warning: test roll at ")]
+    assert len(warn) == 2 and "of Table 1: the chain limits there" in warn[0]
+
+
+def test_a_recorded_one_at_a_time_run_reduces_as_it_was_planned(tmp_path, capsys):
+    """The recordings (``test<N>``) and the drive come back from the run directory alone."""
+    import types
+
+    from stewart_emulator.analysis.omct import simulate_chain
+    from stewart_emulator.io.bag import BagWriter
+    from stewart_emulator.io.omct import save_run
+
+    c = _demo_chain()
+    plan, drive = plan_one_at_a_time(c, OMCT_OMEGA_RAD_S[9:], QUICK_TIMING,
+                                     tests=[by_name("pitch"), by_name("7")])
+    out, t0, groups = tmp_path / "run", 1.7e9, []
+    for k, g in enumerate(plan.groups):
+        veh, cab = simulate_chain(c, plan.motion(g), 100.0, seed=5 + k)
+        ns, bag = f"/omct_{g}", out / f"bag_{g}"
+        with BagWriter(bag) as w:
+            for topic, s in ((f"{ns}/vehicle/imu", veh), (f"{ns}/stewart/imu/data", cab)):
+                w.write_series(topic, "sensor_msgs/msg/Imu",
+                               np.round((s.t_s + t0) * 1e9).astype(np.int64), s.values, "imu")
+        groups.append(types.SimpleNamespace(group=g, bag=bag, namespace=ns, start_s=t0,
+                                            wall_s=0.0, counters={}))
+    save_run(out, c, plan, groups, {"drive": drive.to_dict()})
+    assert cli(["omct", "--reduce", str(out), "--json", str(out / "r.json")]) == 0
+    doc = json.loads((out / "r.json").read_text())
+    assert list(doc["tests"]) == ["pitch", "pitch -> surge SF"]
+    assert doc["drive"]["mode"] == "one at a time"
+    assert "drive: one test at a time: one recording per test (2)" in capsys.readouterr().err
