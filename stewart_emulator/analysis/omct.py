@@ -541,10 +541,10 @@ BOUND_OMEGA_SLACK = 1.01
 BOUND_LISTED = 6
 
 
-def load_boundaries(path) -> dict:
-    """A user's boundary file (format in ``docs/cueing.md``) as ``{"name", "source",
-    "tests": {test name: {key: array}}}``; test names or numbers as :func:`test_by_name`
-    takes them; raises ConfigError (one line) on anything it cannot judge by."""
+def per_test_entries(path, what: str):
+    """A per-test YAML file (boundaries, amplitudes: ``docs/cueing.md``) as ``(path, its
+    mapping, [(OmctTest, name as written, entry)])``; raises ConfigError (one line) when it
+    cannot be read, has no ``tests`` mapping, names an unknown test or one twice."""
     from pathlib import Path
 
     import yaml
@@ -553,18 +553,32 @@ def load_boundaries(path) -> dict:
     try:
         data = yaml.safe_load(p.read_text())
     except OSError as exc:
-        raise ConfigError(f"cannot read boundaries {p}: {exc.strerror}") from None
+        raise ConfigError(f"cannot read {what} {p}: {exc.strerror}") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"boundaries {p} are not valid YAML: {exc}".splitlines()[0]) from None
+        raise ConfigError(f"{what} {p} are not valid YAML: {exc}".splitlines()[0]) from None
     tests = (data or {}).get("tests") if isinstance(data, Mapping) else None
     if not isinstance(tests, Mapping) or not tests:
-        raise ConfigError(f"{p}: boundaries need a 'tests' mapping")
-    out: dict = {}
+        raise ConfigError(f"{p}: {what} need a 'tests' mapping")
+    entries, seen = [], set()
     for name, spec in tests.items():
         try:
             t = test_by_name(str(name))
         except ConfigError as exc:
             raise ConfigError(f"{p}: {exc}") from None
+        if t.name in seen:
+            raise ConfigError(f"{p}: test {t.name!r} given twice")
+        seen.add(t.name)
+        entries.append((t, name, spec))
+    return p, data, entries
+
+
+def load_boundaries(path) -> dict:
+    """A user's boundary file (format in ``docs/cueing.md``) as ``{"name", "source",
+    "tests": {test name: {key: array}}}``; test names or numbers as :func:`test_by_name`
+    takes them; raises ConfigError (one line) on anything it cannot judge by."""
+    p, data, entries = per_test_entries(path, "boundaries")
+    out: dict = {}
+    for t, name, spec in entries:
         if not isinstance(spec, Mapping) or "omega_rad_s" not in spec:
             raise ConfigError(f"{p}: test {name!r} needs omega_rad_s and the bounds")
         unknown = sorted(set(map(str, spec)) - set(BOUND_KEYS))
@@ -590,8 +604,6 @@ def load_boundaries(path) -> dict:
         for lo, hi in (("gain_lo_db", "gain_hi_db"), ("phase_lo_deg", "phase_hi_deg")):
             if lo in arr and hi in arr and np.any(arr[lo] > arr[hi]):
                 raise ConfigError(f"{p}: test {name!r}: {lo} above {hi}")
-        if t.name in out:
-            raise ConfigError(f"{p}: test {t.name!r} given twice")
         out[t.name] = arr
     return {"name": str(data.get("name", p.stem)), "source": str(data.get("source", "")),
             "tests": out}

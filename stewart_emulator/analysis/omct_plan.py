@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from stewart_emulator.analysis.omct import (
     BOUND_OMEGA_SLACK, FULL_TIMING, ICAO_DEPARTURES, OMCT_OMEGA_RAD_S, TESTS, CueingChain,
-    OmctPlan, OmctTest, OmctTiming, group_of, plan_omct, test_by_name)
+    OmctPlan, OmctTest, OmctTiming, group_of, per_test_entries, plan_omct)
 from stewart_emulator.core.dofs import dof_index
 from stewart_emulator.core.safety import MPI_AXIS_LIMITS
 from stewart_emulator.errors import ConfigError
@@ -66,24 +65,9 @@ def load_amplitudes(path) -> dict:
     "path", "tests": {test name: {"unit", "amplitude": array, "omega_rad_s": array or
     None}}}``; test names or numbers as ``--tests`` takes them; raises ConfigError (one
     line) on anything it cannot plan by."""
-    import yaml
-
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read amplitudes {p}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"amplitudes {p} are not valid YAML: {exc}".splitlines()[0]) from None
-    tests = (data or {}).get("tests") if isinstance(data, Mapping) else None
-    if not isinstance(tests, Mapping) or not tests:
-        raise ConfigError(f"{p}: amplitudes need a 'tests' mapping")
+    p, data, entries = per_test_entries(path, "amplitudes")
     out: dict = {}
-    for name, spec in tests.items():
-        try:
-            t = test_by_name(str(name))
-        except ConfigError as exc:
-            raise ConfigError(f"{p}: {exc}") from None
+    for t, name, spec in entries:
         where = f"{p}: test {name!r}"
         if not isinstance(spec, Mapping) or "amplitude" not in spec or "unit" not in spec:
             raise ConfigError(f"{where} needs 'unit' and 'amplitude'")
@@ -117,8 +101,6 @@ def load_amplitudes(path) -> dict:
             raise ConfigError(f"{where}: {amp.size} amplitudes without omega_rad_s (give one "
                               f"per OMCT frequency, {len(OMCT_OMEGA_RAD_S)}, or a single "
                               "value, or omega_rad_s)")
-        if t.name in out:
-            raise ConfigError(f"{p}: test {t.name!r} given twice")
         out[t.name] = {"unit": unit, "amplitude": amp, "omega_rad_s": w}
     return {"name": str(data.get("name", p.stem)), "source": str(data.get("source", "")),
             "path": str(p), "tests": out}
