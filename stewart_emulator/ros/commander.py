@@ -190,6 +190,20 @@ class Commander:
         self._node.get_logger().info(f"{self.what}: handed over from {old or 'nobody'} "
                                      f"to {name}")
 
+    def on_set_parameters(self, params):
+        """A node's parameter callback for ``source`` alone: hands over, or refuses with the
+        reason (a node with parameters of its own calls :meth:`hand_over` itself)."""
+        from stewart_emulator.errors import StewartError
+        from stewart_emulator.ros.node_base import accept, refuse
+
+        for p in params:
+            if p.name == "source":
+                try:
+                    self.hand_over(str(p.value))
+                except StewartError as exc:
+                    return refuse(str(exc))
+        return accept()
+
     # -- reporting ------------------------------------------------------------------------
     def active_rogues(self, within_s: float = ACTIVE_S) -> list[str]:
         """The ignored publishers that sent something within ``within_s``."""

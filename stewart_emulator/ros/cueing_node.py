@@ -31,12 +31,11 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
 from stewart_emulator.core.cueing import CueingLoop, WashoutConfig, load_washout
-from stewart_emulator.errors import StewartError
 from stewart_emulator.ros import conversions as cv
 from stewart_emulator.ros.commander import Commander, validate_source
 from stewart_emulator.ros.executors import create_identified_subscription
 from stewart_emulator.ros.node_base import (
-    STREAM_QOS, Diagnostics, Param, accept, clock_ns, declare_all, refuse, run_node,
+    STREAM_QOS, Diagnostics, Param, clock_ns, declare_all, run_node,
     timer_call_s)
 
 SETPOINT_TOPIC = "stewart/setpoint"
@@ -101,7 +100,7 @@ class CueingNode(Node):
                                                    self._on_input_bytes)
         self.commander = Commander(self, [self._sub.topic_name], validate_source(v["source"]),
                                    "vehicle motion")
-        self.add_on_set_parameters_callback(self._on_set)
+        self.add_on_set_parameters_callback(self.commander.on_set_parameters)
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self._seen: dict = {}
         self._diag = Diagnostics(self, self._diag_values, level=self._diag_level)
@@ -118,15 +117,6 @@ class CueingNode(Node):
 
     def _now_s(self) -> float:
         return self._clock_ns() * 1e-9
-
-    def _on_set(self, params):
-        for p in params:
-            if p.name == "source":
-                try:
-                    self.commander.hand_over(str(p.value))
-                except StewartError as exc:
-                    return refuse(str(exc))
-        return accept()
 
     def _on_input_bytes(self, data: bytes, info) -> None:
         if self.commander.admit(self._sub.topic_name, info):

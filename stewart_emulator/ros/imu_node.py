@@ -21,11 +21,10 @@ from sensor_msgs.msg import Imu
 from stewart_emulator.core.imu import VirtualImu, host_model, profile
 from stewart_emulator.core.model import Model
 from stewart_emulator.ros import conversions as cv
-from stewart_emulator.errors import StewartError
 from stewart_emulator.ros.commander import Commander, validate_source
 from stewart_emulator.ros.executors import PolledGroup, create_identified_subscription, drain
 from stewart_emulator.ros.node_base import (
-    STREAM_QOS, Diagnostics, Param, accept, clock_ns, declare_all, refuse, run_node,
+    STREAM_QOS, Diagnostics, Param, clock_ns, declare_all, run_node,
     timer_call_s)
 
 PLATFORM_TOPIC = "stewart/platform/{}"
@@ -91,7 +90,7 @@ class ImuNode(Node):
         # one commander for the three topics: one node publishes them all
         self.commander = Commander(self, list(self._topics.values()),
                                    validate_source(v["source"]), "platform motion")
-        self.add_on_set_parameters_callback(self._on_set)
+        self.add_on_set_parameters_callback(self.commander.on_set_parameters)
         self._timer = self.create_timer(1.0 / self.rate_hz, self._on_tick)
         self._diag = Diagnostics(self, level=self._diag_level, values=lambda: {
             "profile": prof.name, "host": host_m.describe(), "received": self.received,
@@ -112,15 +111,6 @@ class ImuNode(Node):
 
     def _now_s(self) -> float:
         return self._clock_ns() * 1e-9
-
-    def _on_set(self, params):
-        for p in params:
-            if p.name == "source":
-                try:
-                    self.commander.hand_over(str(p.value))
-                except StewartError as exc:
-                    return refuse(str(exc))
-        return accept()
 
     def _diag_level(self) -> tuple[int, str]:
         return self.commander.level() or (0, "ok")
