@@ -220,7 +220,7 @@ def plot_bode(dfs: Sequence[DescribingFunction], overlays: Sequence[Overlay] = (
     ax_g.legend(fontsize=8, loc="lower left")
     sub = _domain_label(dfs[0]) if dfs else ""
     fig.suptitle(f"{title or 'Describing function'}\n{sub}; bars: 95% intervals; hollow: "
-                 "coherence < 0.5", fontsize=10)
+                 "coherence < 0.5", fontsize=10, wrap=True)
     fig.tight_layout()
     return fig
 
@@ -283,7 +283,7 @@ def plot_time(res: AnalysisResult, fig=None, n_periods: int = 2):
                 lw=1, label=f"fit fb {fit.fb_hz:.3g} Hz, τ {1e3 * fit.tau_s:.1f} ms")
     ax.set_xlabel(f"time since the first whole period (s), period {df.period_s:g} s")
     ax.set_ylabel(f"{df.dof} {df.extra.get('output_domain', df.domain)} ({unit})")
-    ax.set_title(f"{res.title}: time domain, {n_periods} periods", fontsize=10)
+    ax.set_title(f"{res.title}: time domain, {n_periods} periods", fontsize=10, wrap=True)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
@@ -324,15 +324,18 @@ _CSS = ("body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222
         "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
         "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
         "caption{font-weight:bold;text-align:left;padding:4px 0}img{max-width:100%}"
-        ".note{color:#555;font-size:90%}")
+        ".note{color:#555;font-size:90%}.lead{font-size:105%}")
 
 
 def write_html(out_dir: str | Path, title: str, figures: dict[str, Any],
-               tables: Sequence[str] = (), notes: Sequence[str] = ()) -> Path:
-    """Write ``index.html`` with the tables and figures (PNG files beside it and embedded)."""
+               tables: Sequence[str] = (), notes: Sequence[str] = (),
+               lead: Sequence[str] = ()) -> Path:
+    """Write ``index.html`` with the tables and figures (PNG files beside it and embedded);
+    ``lead``: the headline figures, in the terminal's words, above the notes."""
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     parts = [f"<h1>{html.escape(title)}</h1>"]
+    parts += [f"<p class='lead'>{html.escape(n)}</p>" for n in lead]
     parts += [f"<p class='note'>{html.escape(n)}</p>" for n in notes]
     parts += list(tables)
     for name, fig in figures.items():

@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _report(out_dir, dof, r, target, warn=()):
-    from stewart_emulator.analysis.compensate import write_fidelity_report
+    from stewart_emulator.analysis.compensate import BEFORE_AFTER, write_fidelity_report
     from stewart_emulator.analysis.report import html_table
 
     rows = [{"freq_hz": b.freq_hz, "before gain dB": b.gain_db, "before phase deg": b.phase_deg,
@@ -104,7 +104,6 @@ def _report(out_dir, dof, r, target, warn=()):
              f"host: {r.host.describe()}",
              f"error against the target {r.error_before:.3g} -> {r.error_after:.3g} "
              "(predicted: measured host lines times the new emulator model)"]
-    return write_fidelity_report(out_dir, dof, [r.before_df, r.after_df],
-                                 ["before (measured, sensor out)", "after (predicted)"],
+    return write_fidelity_report(out_dir, dof, [r.before_df, r.after_df], BEFORE_AFTER,
                                  target, [html_table(rows, "cabin over target per line")],
                                  notes)

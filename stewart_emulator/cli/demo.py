@@ -115,9 +115,6 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
-#: Lines whose 95 % gain interval is wider than +- this (dB) are too noisy to judge a gain
-#: error by (the MPI IMU's accelerometer at the 20 mm, 0.1 Hz heave line).
-RESOLVED_DB = 0.5
 #: The paper's Table 5 (MPI IMU on the SRS, tau = 0.035 s): measured delay with fb known (s).
 PAPER_TABLE5_S = {"heave": 0.059, "pitch": 0.058}
 
@@ -154,14 +151,6 @@ def _clean_run(out: Path, domain_id: int | None, model: Path | None = None) -> P
     return res.bag
 
 
-def _why_noisy(dof: str) -> str:
-    """Why a low line of a DOF measured by the IMU is the noisy one."""
-    if dof in ("surge", "sway", "heave"):
-        return ("the accelerometer reads (2 pi f)^2 of the motion there, so its noise weighs "
-                "1/(2 pi f)^2 on the line")
-    return "the gyro reads 2 pi f of the motion there, so its noise weighs 1/(2 pi f) on the line"
-
-
 class DemoStepFailed(StewartError):
     """A step of the demo failed; the message names it."""
 
@@ -184,26 +173,16 @@ def _fidelity(out: Path, bag1: Path, bag2: Path, target_path: str, sensor_name: 
         doc["dofs"][dof] = {"before": before.to_json(), "after": after.to_json(),
                             "error_ratio": before.error / max(after.error, 1e-12),
                             "paper_table5_tau_s": PAPER_TABLE5_S[dof]}
-        for r in runs:
-            d = r.delay
-            noisy = r.unresolved_hz(RESOLVED_DB)
-            doc["dofs"][dof]["before" if r is before else "after"].update(
-                max_gain_error_resolved_db=r.max_gain_error_db(7.1, RESOLVED_DB),
-                unresolved_hz=noisy)
-            print(f"   {dof:5s} {r.label:18s}: delay (fb {d.fb_hz:g} Hz known) "
-                  f"{1e3 * d.tau_s:5.1f} ms [{1e3 * d.ci95[0]:.1f}, {1e3 * d.ci95[1]:.1f}]; "
-                  f"largest gain error up to 7.1 Hz {r.max_gain_error_db(7.1, RESOLVED_DB):.2f}"
-                  f" dB (lines known to +-{RESOLVED_DB:g} dB"
-                  + (f"; {', '.join(f'{f:g}' for f in noisy)} Hz noisier: "
-                     + _why_noisy(dof) if noisy else "")
-                  + f"); error vs target {r.error:.3g}", file=sys.stderr)
+        for r in runs:  # the report's head says the same, from the same functions
+            print(f"   {dof:5s} {r.label:18s}: {r.delay_text()}; "
+                  f"{r.largest_gain_error().text()}; error vs target {r.error:.3g}",
+                  file=sys.stderr)
         print(f"   {dof:5s} error {before.error / max(after.error, 1e-12):.1f}x lower; paper "
               f"Table 5 (uncompensated): {1e3 * PAPER_TABLE5_S[dof]:.0f} ms", file=sys.stderr)
         path = write_fidelity_report(
             fresh_path(out / f"fidelity_{dof}"), dof, [r.df for r in runs],
             [r.label for r in runs], target,
-            notes=[f"{r.label}: delay with fb known {1e3 * r.delay.tau_s:.1f} ms, largest gain "
-                   f"error {r.max_gain_error_db(7.1):.2f} dB, error {r.error:.3g}"
+            notes=[f"{r.label}: {r.delay_text()}; error vs target {r.error:.3g}"
                    for r in runs])
         print(f"   report {path}", file=sys.stderr)
     write_json(doc, str(out / "fidelity.json"))

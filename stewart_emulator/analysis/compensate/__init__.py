@@ -48,9 +48,11 @@ from stewart_emulator.analysis.compensate.design import (
     compensated_model, Compensation, design_compensation, MIN_NOTCH_DAMPING)
 from stewart_emulator.analysis.compensate.envelope import check_envelope, EnvelopeCheck
 from stewart_emulator.analysis.compensate.fidelity import (
-    LineFidelity, cabin_df, describing_function_scaled, Fidelity, fidelity, plot_fidelity_bode,
-    plot_fidelity_nichols, target_error, target_fb_hz, write_fidelity_report, _df_sigma,
-    _line_fidelity)
+    LineFidelity, cabin_df, describing_function_scaled, Fidelity, fidelity,
+    fidelity_headlines, LargestGainError, largest_gain_error, largest_gain_error_of,
+    LeftOutLine, line_errors, plot_fidelity_bode, plot_fidelity_nichols, RESOLVED_DB,
+    target_error, target_fb_hz, TOP_LINE_HZ, why_noisy_low_line, write_fidelity_report,
+    _df_sigma, _line_fidelity)
 from stewart_emulator.analysis.compensate.host import (
     CompensationError, DAMPING_BOUNDS, excited_dofs, F_TEST_ALPHA, FREQ_BOUNDS_HZ,
     GAIN_LIMIT_DB, HostFit, identify_host, MAX_MODE_DAMPING, MIN_EXCITATION, Mode, sensor_model)
@@ -91,6 +93,10 @@ class DofResult:
 
 
 
+#: The two runs of a compensate report, as its legend, summary and head name them.
+BEFORE_AFTER = ("before (measured, sensor out)", "after (predicted)")
+
+
 @dataclass(frozen=True)
 class CompensateResult:
     """Everything ``compensate`` found and wrote (the ``--json`` document)."""
@@ -102,13 +108,24 @@ class CompensateResult:
     model: Model
     envelope: EnvelopeCheck
 
+    def largest_gain_errors(self, dof: str) -> tuple[LargestGainError, LargestGainError]:
+        """Before (measured) and after (predicted) in ``dof``: the summary's, the JSON's and
+        the report's headline (:func:`largest_gain_error_of` of the report's two runs)."""
+        r = self.dofs[dof]
+        return (largest_gain_error_of(r.before_df, self.target),
+                largest_gain_error_of(r.after_df, self.target))
+
     def to_json(self) -> dict:
+        dofs = {d: r.to_json() for d, r in self.dofs.items()}
+        for d, doc in dofs.items():
+            b, a = self.largest_gain_errors(d)
+            doc["largest_gain_error"] = {"before": b.to_json(), "after_predicted": a.to_json()}
         return {
             "target": self.target.to_dict(),
             "sensor": {"name": self.sensor_name, "model": self.sensor.to_dict(),
                        "taken_out": [repr(b) for b in self.sensor.blocks],
                        "compensated": False},
-            "dofs": {d: r.to_json() for d, r in self.dofs.items()},
+            "dofs": dofs,
             "envelope": self.envelope.to_json(),
             "model": self.model.to_dict(),
             "metric": "weighted relative RMS line misfit against the target (docs/"
@@ -131,10 +148,10 @@ class CompensateResult:
                            f"{20 * math.log10(n.peak_gain()):+.1f} dB")
             for s in c.skipped:
                 out.append(f"  not compensated: {s}")
-            gmax_b = max(abs(x.gain_db) for x in r.before)
-            gmax_a = max(abs(x.gain_db) for x in r.after)
             out.append(f"  vs target: error {r.error_before:.3g} -> {r.error_after:.3g} "
-                       f"(predicted); largest gain error {gmax_b:.2f} -> {gmax_a:.2f} dB")
+                       "(predicted)")
+            for lab, g in zip(BEFORE_AFTER, self.largest_gain_errors(d)):
+                out.append(f"  {lab}: {g.text()}")
         out.append(f"envelope: {'inside' if self.envelope.ok else 'OUTSIDE'} Table 1 "
                    f"(worst: {self.envelope.worst})")
         out.append(f"model {self.model.describe()}")
@@ -206,7 +223,9 @@ __all__ = [
     "cabin_df", "check_envelope", "compensate", "compensated_model", "CompensateResult",
     "Compensation", "CompensationError", "DAMPING_BOUNDS", "describing_function_scaled",
     "design_compensation", "DofResult", "EnvelopeCheck", "excited_dofs", "F_TEST_ALPHA",
-    "Fidelity", "fidelity", "FREQ_BOUNDS_HZ", "GAIN_LIMIT_DB", "HostFit", "identify_host",
-    "LineFidelity", "MAX_MODE_DAMPING", "MIN_EXCITATION", "MIN_NOTCH_DAMPING", "Mode",
-    "plot_fidelity_bode", "plot_fidelity_nichols", "sensor_model", "target_error",
+    "Fidelity", "fidelity", "fidelity_headlines", "FREQ_BOUNDS_HZ", "LargestGainError",
+    "largest_gain_error", "largest_gain_error_of", "LeftOutLine", "line_errors", "RESOLVED_DB",
+    "TOP_LINE_HZ", "why_noisy_low_line", "BEFORE_AFTER", "GAIN_LIMIT_DB", "HostFit",
+    "identify_host", "LineFidelity", "MAX_MODE_DAMPING", "MIN_EXCITATION", "MIN_NOTCH_DAMPING",
+    "Mode", "plot_fidelity_bode", "plot_fidelity_nichols", "sensor_model", "target_error",
     "target_fb_hz", "write_fidelity_report"]
