@@ -48,7 +48,7 @@ def plot_residuals(res: CompareResult, fig=None):
     axes[0, 0].legend(loc="best", fontsize=7)
     fig.suptitle(f"{res.dof}: measured over model per line, 95 % band of each line\n"
                  "(bars: the band's gain and phase extent; red: model outside the line's band, "
-                 "i.e. distance > 1 in the bottom row)", fontsize=9)
+                 "i.e. distance > 1 in the bottom row)", fontsize=9, wrap=True)
     fig.tight_layout()
     return fig
 

@@ -23,7 +23,8 @@ if TYPE_CHECKING:  # pragma: no cover - types only
 def plot_nichols(results: Sequence[CriterionResult], ax=None, title: str = "",
                  labels: Sequence[str] | None = None):
     """Gain (dB) against phase (deg) over the criterion's regions; points labelled in rad/s."""
-    if ax is None:
+    own = ax is None
+    if own:
         ax = plt.figure(figsize=(7.5, 6)).add_subplot(1, 1, 1)
     crit = results[0].criterion
     shades = ("#b9e4b0", "#f6e3a1", "#f4c2c2")
@@ -49,11 +50,15 @@ def plot_nichols(results: Sequence[CriterionResult], ax=None, title: str = "",
             ax.annotate(f"{2 * np.pi * f:.3g}", (x, y), fontsize=6, xytext=(3, 3),
                         textcoords="offset points", color=f"C{k}")
     note = " (approximate boundaries)" if crit.approximation else ""
+    # wrap: the explanation is wider than the figure; wrapped to the figure's width at draw
+    # time (and laid out with it), never cut off at the edges
     ax.set_title((title + "\n" if title else "") + f"Nichols plot, {crit.name}{note}; "
                  "labels: ω (rad/s); bars: 95 % intervals (a line counts inside only with its "
-                 "whole interval)", fontsize=8)
+                 "whole interval)", fontsize=8, wrap=True)
     ax.set_xlabel("phase (deg)")
     ax.set_ylabel("gain (dB)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+    if own:
+        ax.figure.tight_layout()
     return ax

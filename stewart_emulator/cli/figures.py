@@ -62,7 +62,7 @@ class MotionResponse:
         axes[0, 0].legend(loc="upper right", fontsize=8)
         for ax in axes[-1]:
             ax.set_xlabel("time (s)")
-        fig.suptitle(self.title)
+        fig.suptitle(self.title, wrap=True)
         fig.tight_layout()
         return fig
 
