@@ -360,6 +360,22 @@ def lines_table(df: DescribingFunction) -> str:
                             f"{df.period_s:g} s; noise ratio {df.noise_ratio:.3g}")
 
 
+def headline(doc: dict) -> list[str]:
+    """The delay fits and the criterion in words, from an ``analyse`` JSON document: what the
+    terminal prints under the lines and what the report heads with."""
+    d = delay_fit_of(doc["fits"])
+    f = doc["fits"]["first_order_delay"]
+    how = "held" if "delay_given_fb" in doc["fits"] else "fitted"
+    out = [f"delay with fb {d['fb_hz']:.3g} Hz ({how}): tau {1e3 * d['tau_s']:.1f} ms "
+           f"[{1e3 * d['ci95'][0]:.1f}, {1e3 * d['ci95'][1]:.1f}]",
+           f"first order + delay: t_b {1e3 * f['t_b_s']:.2f} ms, tau {1e3 * f['tau_s']:.1f} ms"]
+    if "criterion" in doc:
+        c = doc["criterion"]
+        out.append(f"{c['criterion']}: inside the best region up to "
+                   f"{c['max_omega_inside_rad_s']:.3g} rad/s")
+    return out
+
+
 def write_report(res: AnalysisResult, out_dir: str | Path) -> Path:
     """One self-contained HTML page for an :class:`AnalysisResult`."""
     fits = [{"fit": k, **{kk: vv for kk, vv in v.to_dict().items()
@@ -382,6 +398,5 @@ def write_report(res: AnalysisResult, out_dir: str | Path) -> Path:
     if res.criterion is not None:
         figs["nichols"] = res.plot_nichols()
         c = res.criterion
-        notes.append(f"criterion {c.criterion.name}: best region up to "
-                     f"{2 * np.pi * c.max_freq_inside_hz:.3g} rad/s. {c.criterion.source}")
-    return write_html(out_dir, res.title, figs, tables, notes)
+        notes.append(f"criterion {c.criterion.name}: {c.criterion.source}")
+    return write_html(out_dir, res.title, figs, tables, notes, lead=headline(res.to_json()))

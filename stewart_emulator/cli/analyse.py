@@ -133,16 +133,7 @@ def print_summary(doc: dict) -> None:
         print(f"{ln['freq_hz']:8.3f} {ln['gain']:8.4f} [{g[0]:7.4f}, {g[1]:7.4f}] "
               f"{ln['phase_deg']:8.2f} [{p[0]:7.2f}, {p[1]:7.2f}] {ln['coherence']:6.3f}",
               file=w)
-    from stewart_emulator.analysis.report import delay_fit_of
+    from stewart_emulator.analysis.report import headline
 
-    d = delay_fit_of(doc["fits"])
-    f = doc["fits"]["first_order_delay"]
-    how = "held" if "delay_given_fb" in doc["fits"] else "fitted"
-    print(f"delay with fb {d['fb_hz']:.3g} Hz ({how}): tau {1e3 * d['tau_s']:.1f} ms "
-          f"[{1e3 * d['ci95'][0]:.1f}, {1e3 * d['ci95'][1]:.1f}]", file=w)
-    print(f"first order + delay: t_b {1e3 * f['t_b_s']:.2f} ms, tau {1e3 * f['tau_s']:.1f} ms",
-          file=w)
-    if "criterion" in doc:
-        c = doc["criterion"]
-        print(f"{c['criterion']}: inside the best region up to "
-              f"{c['max_omega_inside_rad_s']:.3g} rad/s", file=w)
+    for line in headline(doc):  # the report heads with the same lines
+        print(line, file=w)

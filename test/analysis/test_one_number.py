@@ -133,3 +133,24 @@ def test_the_definition_on_the_issues_numbers():
     g = C.largest_gain_error(*_lines([(0.1, 1.0, 1.0)]), "roll")
     assert g.gain_db is None and g.to_json()["gain_db"] is None
     assert "none judged, no line known to +-0.5 dB" in g.text() and "gyro" not in g.text()
+
+
+def test_analyse_terminal_and_report_head_with_the_same_lines(tmp_path, capsys):
+    """analyse: the delay fits and the criterion, in the terminal's words, head the report;
+    their figures are the JSON's."""
+    from test.analysis.simdata import imu_values, simulate
+    from test.analysis.simdata import write_bag as write_sim_bag
+
+    run = simulate(Model.reduced(5.0, 0.059), "heave", rate_hz=200.0, n_periods=3)
+    write_sim_bag(tmp_path / "bag", run, imu_values(run, accel_noise=0.03, seed=3))
+    assert main(["analyse", str(tmp_path / "bag"), "--fb-hz", "5", "--json",
+                 str(tmp_path / "a.json"), "--report", str(tmp_path / "rep")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    doc = json.loads((tmp_path / "a.json").read_text())
+    page = (tmp_path / "rep" / "index.html").read_text()
+    heads = re.findall(r"<p class='lead'>([^<]*)</p>", page)
+    assert len(heads) == 3 and all(html.unescape(h) in err for h in heads), (heads, err)
+    tau = float(re.search(r"tau ([0-9.]+) ms", heads[0]).group(1))
+    assert tau == round(1e3 * doc["fits"]["delay_given_fb"]["tau_s"], 1)
+    omega = float(re.search(r"up to ([0-9.]+) rad/s", heads[2]).group(1))
+    assert omega == float(f"{doc['criterion']['max_omega_inside_rad_s']:.3g}")
