@@ -2,6 +2,8 @@
 # Creates ./.venv (if missing) and installs stewart_emulator with its PyPI dependencies
 # (real ROS 2 Jazzy rclpy with Fast DDS, message packages, numpy, scipy, mcap, rosbags, ...),
 # at the exact versions of constraints.txt (docs/DEVELOPING.md, "Pinned versions").
+# The package itself is installed editable: the console scripts (stewart-emulator, the
+# nodes) run this checkout's code, also after an edit, never a copy of an older one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -9,6 +11,11 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
-.venv/bin/python -m pip install --quiet -c constraints.txt '.[test,flight]' 2>&1 \
+.venv/bin/python -m pip install --quiet -c constraints.txt -e '.[test,flight]' 2>&1 \
   | grep -v -E "is ignored|neither a file" || true
+# a copy left by an earlier non-editable install keeps its __pycache__ after pip removes its
+# files: as a namespace package it would shadow the checkout, so it goes
+for d in .venv/lib/python*/site-packages/stewart_emulator; do
+  if [ -d "$d" ] && [ ! -e "$d/__init__.py" ]; then rm -rf "$d"; fi
+done
 .venv/bin/python -c "import rclpy, stewart_emulator" || { echo "install failed" >&2; exit 1; }
