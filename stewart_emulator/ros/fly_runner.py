@@ -24,8 +24,7 @@ from stewart_emulator.ros.cueing_node import CueingNode
 from stewart_emulator.ros.executors import realtime_scheduling, ros_context
 from stewart_emulator.ros.flight_node import FLIGHT_TOPIC, VEHICLE_TOPIC, FlightNode
 from stewart_emulator.ros.runner import (
-    IN_PROCESS, RECORDED, EmulatorNode, ImuNode, RecorderNode, RunResult, _account, _params,
-    _wait_for_recorder)
+    IN_PROCESS, RECORDED, RunResult, _account, _params, _wait_for_recorder, add_chain, spin_run)
 
 #: What a flight's run records: the pipeline's streams and the flight's own data.
 FLIGHT_RECORDED = [*RECORDED, FLIGHT_TOPIC]
@@ -110,12 +109,7 @@ def run_flight(sc: Scenario, flight: FlightConfig, bag: str | Path, *, hold_s: f
     budget.check("the flight's pipeline")
     rate = float(sc.command_rate_hz)
     with ros_context(domain_id) as (ctx, ex, add):
-        rec = add(RecorderNode(context=ctx, **IN_PROCESS, parameter_overrides=_params(
-            output=str(bag), topics=FLIGHT_RECORDED)))
-        emu = add(EmulatorNode(context=ctx, model=sc.model, **IN_PROCESS,
-                               parameter_overrides=_params(rate_hz=float(sc.rate_hz))))
-        imu = add(ImuNode(context=ctx, host=sc.host, **IN_PROCESS, parameter_overrides=_params(
-            profile=sc.imu.name, rate_hz=float(sc.imu_rate_hz), seed=int(sc.imu_seed))))
+        rec, emu, imu = add_chain(sc, ctx, add, bag, FLIGHT_RECORDED, dict(IN_PROCESS))
         cueing = add(CueingNode(context=ctx, washout=sc.cueing, **IN_PROCESS,
                                 parameter_overrides=_params(rate_hz=rate)))
         fl = add(FlightNode(context=ctx, flight=flight, **IN_PROCESS,
@@ -124,28 +118,16 @@ def run_flight(sc: Scenario, flight: FlightConfig, bag: str | Path, *, hold_s: f
                                 wait_for_engaged=True, data_rate_hz=float(data_rate_hz))))
         _wait_for_recorder(ex, rec, discovery_timeout_s)
         expected_s = ENGAGE_S + hold_s + planned_s + sc.tail_s
+        at_finish: dict = {}
+        cue_at_finish: dict = {}
+
+        def on_finish():
+            at_finish.update(emu._diag_values())
+            cue_at_finish.update(cueing._diag_values())
+
         with realtime_scheduling() as scheduling:
-            t_start = time.monotonic()
-            t_end = cpu0 = None
-            cpu, at_finish, cue_at_finish, last_progress = {}, {}, {}, 0.0
-            while True:
-                ex.spin_once(timeout_sec=0.005)
-                now = time.monotonic()
-                if cpu0 is None and fl.signal_start_s is not None:
-                    cpu0 = (time.process_time(), now)
-                if fl.finished and t_end is None:
-                    t_end = now + sc.tail_s
-                    cpu = {"pipeline": round((time.process_time() - cpu0[0])
-                                             / max(now - cpu0[1], 1e-9), 4)}
-                    at_finish, cue_at_finish = dict(emu._diag_values()), cueing._diag_values()
-                if t_end is not None and now >= t_end:
-                    break
-                if now - t_start > expected_s + 60.0:
-                    break  # a flight that never started or never ended: reported below
-                if progress is not None and now - last_progress > 1.0:
-                    last_progress = now
-                    progress(min(1.0, (now - t_start) / max(expected_s, 1e-9)))
-        wall = time.monotonic() - t_start
+            wall, cpu, _ = spin_run(ex, fl, sc.tail_s, expected_s, progress, on_finish,
+                                    give_up_s=expected_s + 60.0)
         stats = dict(emu._diag_values())
         flight_values = fl._diag_values()
         sent = {rec.resolve_topic_name("stewart/setpoint"): cueing.loop.stats.published,

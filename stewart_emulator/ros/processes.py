@@ -145,17 +145,30 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
         at_finish = _wait_finished(watch, procs, sc, t_start, progress)
         cpu1, t1 = {n: process_cpu_s(p.pid) for n, p in procs.items()}, time.monotonic()
         watch.spin_for(sc.tail_s)
-        for name in ("command_node", "imu_node", "emulator_node", "recorder_node"):
-            _stop(procs[name], work / f"{name}.log")
-            watch.spin_for(0.2)  # take the node's final diagnostics
+        stop_in_order(procs, watch, work, ("command_node", "imu_node", "emulator_node",
+                                           "recorder_node"))
         wall = time.monotonic() - t_start
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-        watch.close()
+        kill_left(procs, watch)
     return _result(sc, bag, watch, at_finish, wall,
                    {n: (cpu1[n] - cpu0[n]) / max(t1 - t0, 1e-9) for n in cpu0})
+
+
+def stop_in_order(procs: dict, watch, work: Path, names) -> None:
+    """SIGINT each of ``names`` in turn (the source first, the recorder last), taking each
+    node's final diagnostics before the next stops."""
+    for name in names:
+        _stop(procs[name], work / f"{name}.log")
+        watch.spin_for(0.2)
+
+
+def kill_left(procs: dict, watch) -> None:
+    """Kill whatever process is still running (a run that failed half-way) and close the
+    watch."""
+    for p in procs.values():
+        if p.poll() is None:
+            p.kill()
+    watch.close()
 
 
 #: What must be matched before the signal starts: each stream the recorder takes from the

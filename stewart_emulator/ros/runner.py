@@ -135,38 +135,19 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
     pipeline_budget(sc).check("the in-process pipeline")  # one line, before anything runs
     ns = {"namespace": namespace, **IN_PROCESS} if namespace else dict(IN_PROCESS)
     with ros_context(domain_id) as (ctx, ex, add):
-        rec = add(RecorderNode(context=ctx, **ns, parameter_overrides=_params(
-            output=str(bag), topics=RECORDED)))
-        emu = add(EmulatorNode(context=ctx, model=sc.model, **ns,
-                               parameter_overrides=_params(rate_hz=float(sc.rate_hz))))
-        imu = add(ImuNode(context=ctx, host=sc.host, **ns, parameter_overrides=_params(
-            profile=sc.imu.name, rate_hz=float(sc.imu_rate_hz), seed=int(sc.imu_seed))))
+        rec, emu, imu = add_chain(sc, ctx, add, bag, RECORDED, ns)
         cmd, cueing = _source(sc, ctx, add, ns)
         _wait_for_recorder(ex, rec, discovery_timeout_s)
+        at_finish: dict = {}
+
+        def on_finish():
+            # what the emulator went through while the signal ran (the tail's silence after
+            # the last setpoint trips its watchdog by design)
+            at_finish.update(emu._diag_values())
+
         # this thread spins every node: real-time while the signal runs (executors.py)
         with realtime_scheduling() as scheduling:
-            t_start = time.monotonic()
-            t_end = None
-            last_progress = 0.0
-            cpu0 = None
-            while True:
-                ex.spin_once(timeout_sec=0.005)
-                now = time.monotonic()
-                if cpu0 is None and cmd.signal_start_s is not None:
-                    cpu0 = (time.process_time(), now)
-                if cmd.finished and t_end is None:
-                    t_end = now + sc.tail_s
-                    cpu = {"pipeline": round((time.process_time() - cpu0[0])
-                                             / max(now - cpu0[1], 1e-9), 4)} if cpu0 else {}
-                    # what the emulator went through while the signal ran (the tail's silence
-                    # after the last setpoint trips its watchdog by design)
-                    at_finish = dict(emu._diag_values())
-                if t_end is not None and now >= t_end:
-                    break
-                if progress is not None and now - last_progress > 1.0:
-                    last_progress = now
-                    progress(min(1.0, (now - t_start) / max(sc.duration_s, 1e-9)))
-        wall = time.monotonic() - t_start
+            wall, cpu, ended = spin_run(ex, cmd, sc.tail_s, sc.duration_s, progress, on_finish)
         stats = dict(emu._diag_values())
         sent = {rec.resolve_topic_name("stewart/setpoint"): (
                     cmd.published if cueing is None else cueing.loop.stats.published),
@@ -183,8 +164,53 @@ def run_scenario(sc: Scenario, bag: str | Path, *, domain_id: int | None = None,
         topics = {t: _account(bag, t, n, rec.received.get(t, 0), window, _rate_hz(sc, t))
                   for t, n in sent.items()}
         return RunResult(bag, dict(rec.received), wall, stats,
-                         {"emulator_at_finish": at_finish if t_end is not None else stats},
-                         topics, window, cpu if t_end is not None else {}, scheduling)
+                         {"emulator_at_finish": at_finish if ended else stats},
+                         topics, window, cpu if ended else {}, scheduling)
+
+
+def add_chain(sc: Scenario, ctx, add, bag: Path, topics, ns: dict) -> tuple:
+    """The recorder (of ``topics`` into ``bag``), the emulator and the virtual IMU of
+    ``sc``, added to the executor by ``add``: ``(recorder, emulator, imu)``."""
+    rec = add(RecorderNode(context=ctx, **ns, parameter_overrides=_params(
+        output=str(bag), topics=topics)))
+    emu = add(EmulatorNode(context=ctx, model=sc.model, **ns,
+                           parameter_overrides=_params(rate_hz=float(sc.rate_hz))))
+    imu = add(ImuNode(context=ctx, host=sc.host, **ns, parameter_overrides=_params(
+        profile=sc.imu.name, rate_hz=float(sc.imu_rate_hz), seed=int(sc.imu_seed))))
+    return rec, emu, imu
+
+
+def spin_run(ex, source, tail_s: float, expected_s: float, progress=None, on_finish=None,
+             give_up_s: float | None = None) -> tuple[float, dict, bool]:
+    """Spin ``ex`` until ``source`` (the node playing the signal or the flight: its
+    ``signal_start_s`` and ``finished``) has finished and ``tail_s`` more has passed, or
+    ``give_up_s`` (a source that never started or never ended).  ``on_finish()`` runs once
+    when it finishes; ``progress(fraction of expected_s)`` about once a second.  Returns
+    ``(wall_s, {"pipeline": cores over the signal}, finished)``."""
+    t_start = time.monotonic()
+    t_end = cpu0 = None
+    cpu: dict = {}
+    last_progress = 0.0
+    while True:
+        ex.spin_once(timeout_sec=0.005)
+        now = time.monotonic()
+        if cpu0 is None and source.signal_start_s is not None:
+            cpu0 = (time.process_time(), now)
+        if source.finished and t_end is None:
+            t_end = now + tail_s
+            if cpu0 is not None:
+                cpu = {"pipeline": round((time.process_time() - cpu0[0])
+                                         / max(now - cpu0[1], 1e-9), 4)}
+            if on_finish is not None:
+                on_finish()
+        if t_end is not None and now >= t_end:
+            break
+        if give_up_s is not None and now - t_start > give_up_s:
+            break
+        if progress is not None and now - last_progress > 1.0:
+            last_progress = now
+            progress(min(1.0, (now - t_start) / max(expected_s, 1e-9)))
+    return time.monotonic() - t_start, cpu, t_end is not None
 
 
 def _source(sc: Scenario, ctx, add, ns: dict):
