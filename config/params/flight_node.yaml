@@ -11,6 +11,7 @@
     rate_hz: 0.0
     start_s: 0.0
     duration_s: 0.0
+    properties: ''
     start_delay_s: 1.0
     wait_for_subscribers: 0
     wait_for_engaged: false

@@ -52,21 +52,31 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID to use")
     p.add_argument("--processes", action="store_true", help="one process per node, as ros2 "
                    "run starts them (default: all nodes in this process on one executor)")
+    p.add_argument("--set", action="append", default=None, metavar="PROPERTY=VALUE",
+                   dest="properties", help="set a JSBSim property once the flight is "
+                   "initialised, in JSBSim's units (repeatable; e.g. turbulence: --set "
+                   "atmosphere/turb-type=3 --set atmosphere/turbulence/milspec/severity=4)")
     p.add_argument("--list", action="store_true", help="list the shipped scripts and exit")
 
 
-def _flight_file(path: Path) -> tuple[dict, dict]:
-    """A FLIGHT.yaml: ``(flight mapping with hold_s, the rest: a scenario mapping)``."""
+def _read_yaml(path: Path):
     import yaml
 
     from stewart_emulator.errors import ConfigError
 
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except OSError as exc:
         raise ConfigError(f"cannot read {path}: {exc.strerror}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path} is not valid YAML: {exc}".splitlines()[0]) from None
+
+
+def _flight_file(path: Path) -> tuple[dict, dict]:
+    """A FLIGHT.yaml: ``(flight mapping with hold_s, the rest: a scenario mapping)``."""
+    from stewart_emulator.errors import ConfigError
+
+    data = _read_yaml(path)
     if not isinstance(data, dict) or not isinstance(data.get("flight"), dict):
         raise ConfigError(f"{path}: a flight file needs a 'flight:' mapping (script, "
                           "aircraft, initialize, rate_hz, start_s, duration_s)")
@@ -76,7 +86,8 @@ def _flight_file(path: Path) -> tuple[dict, dict]:
     return flight, data
 
 
-def _chain(scenario: dict | None, scenario_path: str | None, base_dir: Path | None):
+def _chain(scenario: dict | None, scenario_path: str | None, base_dir: Path | None,
+           source: str = "flight file"):
     """The scenario whose model, host, IMU and rates the flight runs through."""
     from stewart_emulator.core.scenario import load_scenario, scenario_from_dict
     from stewart_emulator.resources import config_path
@@ -85,9 +96,17 @@ def _chain(scenario: dict | None, scenario_path: str | None, base_dir: Path | No
         # the chain's keys only: the scenario parser wants a signal, which a flight replaces
         rest = {k: v for k, v in scenario.items() if k not in ("signals", "vehicle", "cueing")}
         sc = scenario_from_dict({**rest, "signals": [{"type": "multisine", "dof": "heave"}]},
-                                base=base_dir, source="flight file")
+                                base=base_dir, source=source)
         return sc, scenario.get("cueing")
-    return load_scenario(scenario_path or config_path("scenarios", "default.yaml")), None
+    if scenario_path:  # a scenario's chain; its signals, if any, are not flown
+        from stewart_emulator.errors import ConfigError
+
+        path = Path(scenario_path)
+        data = _read_yaml(path)
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: a scenario must be a mapping")
+        return _chain(data, None, path.parent, str(path))[0], None
+    return load_scenario(config_path("scenarios", "default.yaml")), None
 
 
 def flight_from_args(args) -> tuple:
@@ -107,6 +126,12 @@ def flight_from_args(args) -> tuple:
                        ("rate_hz", args.flight_rate_hz), ("hold_s", args.hold_s)):
         if value is not None:
             flight[key] = value
+    if getattr(args, "properties", None):
+        from stewart_emulator.core.flight import parse_properties
+
+        given = dict(parse_properties(flight.get("properties")))
+        given.update(parse_properties(args.properties))  # the command line wins
+        flight["properties"] = given
     hold_s = float(flight.pop("hold_s", HOLD_S))
     cfg = FlightConfig.from_dict(flight, source=args.script or "fly")
     sc, preset = _chain(scenario, args.scenario, base)

@@ -64,6 +64,11 @@ class FlightConfig:
     duration_s : the flight's length from ``start_s`` (s); 0: to the script's end.
     root_dir : a JSBSim data root (``aircraft/``, ``engine/``, ``systems/``, ``scripts/``);
         ``""``: the one the jsbsim wheel ships.
+    properties : JSBSim properties set once the flight is initialised, before ``start_s``
+        is stepped, as ``(name, value)`` pairs in JSBSim's own units: the weather of the
+        flight (``atmosphere/turb-type`` 3 and ``atmosphere/turbulence/milspec/severity``
+        for MIL-F-8785C turbulence, a wind) or a control.  A script's events may set them
+        again later.  Each must exist in the loaded aircraft (ConfigError naming it).
     """
 
     script: str = "c1723"
@@ -73,8 +78,10 @@ class FlightConfig:
     start_s: float = 0.0
     duration_s: float = 0.0
     root_dir: str = ""
+    properties: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "properties", parse_properties(self.properties))
         for name in ("rate_hz", "start_s", "duration_s"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
@@ -94,10 +101,17 @@ class FlightConfig:
         extra = [f"aircraft {self.aircraft}"] if self.aircraft else []
         extra += [f"from {self.start_s:g} s"] if self.start_s else []
         extra += [f"{self.duration_s:g} s"] if self.duration_s else []
+        extra += [f"{k}={v:g}" for k, v in self.properties]
         return f"JSBSim {what}" + (f" ({', '.join(extra)})" if extra else "")
 
+    def properties_text(self) -> str:
+        """:attr:`properties` as one string ``"name=value, ..."`` (the node's parameter)."""
+        return ", ".join(f"{k}={v!r}" for k, v in self.properties)
+
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        d["properties"] = dict(self.properties)
+        return d
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "flight") -> "FlightConfig":
@@ -111,7 +125,47 @@ class FlightConfig:
                               f"{', '.join(sorted(known))})")
         kw = {k: (str(v) if isinstance(getattr(cls, k, ""), str) else v)
               for k, v in data.items()}
-        return cls(**kw)
+        try:
+            return cls(**kw)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
+
+
+def parse_properties(spec: Any) -> tuple[tuple[str, float], ...]:
+    """JSBSim property settings as ``(name, value)`` pairs, from a mapping ``{name: value}``,
+    pairs, strings ``"name=value"`` or one string ``"name=value, name=value"`` (a ROS
+    parameter's form); ConfigError for anything else, a name given twice or a value that is
+    not a finite number."""
+    if spec is None or spec == "" or spec == ():
+        return ()
+    if isinstance(spec, str):
+        spec = [part for part in re.split(r"[,;]", spec) if part.strip()]
+    items = list(spec.items()) if isinstance(spec, Mapping) else list(spec)
+    out: list[tuple[str, float]] = []
+    for item in items:
+        if isinstance(item, str):
+            name, eq, value = item.partition("=")
+            if not eq:
+                raise ConfigError(f"flight property {item.strip()!r} is not NAME=VALUE")
+        elif isinstance(item, (tuple, list)) and len(item) == 2:
+            name, value = item
+        else:
+            raise ConfigError(f"flight property {item!r} is not NAME=VALUE")
+        name = str(name).strip()
+        try:
+            if isinstance(value, bool):
+                raise ValueError
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"flight property {name}: value {value!r} is not a number"
+                              ) from None
+        if not name or not math.isfinite(v):
+            raise ConfigError(f"flight property {name or '?'}={value!r}: needs a name and a "
+                              "finite value")
+        if any(name == k for k, _ in out):
+            raise ConfigError(f"flight property {name} is given twice")
+        out.append((name, v))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -326,6 +380,10 @@ class Flight:
             self._fdm.disable_output()
             if not self._fdm.run_ic():
                 raise FlightError(f"JSBSim could not initialise {cfg.describe()}")
+            self._pm = self._fdm.get_property_manager()
+            for name, value in cfg.properties:
+                self.require(name)
+                self._fdm[name] = value
         except (RuntimeError, OSError) as exc:  # JSBSim's BaseError is a RuntimeError
             if isinstance(exc, StewartError):
                 raise
@@ -444,7 +502,9 @@ class Flight:
 
     def require(self, name: str) -> None:
         if not self._pm.hasNode(name):
-            raise ConfigError(f"{self.aircraft_name} has no JSBSim property {name!r}")
+            who = getattr(self, "aircraft_name", "") or str(
+                self._fdm.get_aircraft().get_aircraft_name())
+            raise ConfigError(f"{who} has no JSBSim property {name!r}")
 
     def set_property(self, name: str, value: float) -> None:
         """Set a JSBSim property (a control: ``fcs/elevator-cmd-norm``, ...)."""

@@ -64,6 +64,10 @@ PARAMS = (
           read_only=True, lo=0.0, hi=100000.0),
     Param("duration_s", 0.0, "how long to fly from start_s (s); 0: to the script's end",
           read_only=True, lo=0.0, hi=1e7),
+    Param("properties", "", "JSBSim properties set once the flight is initialised, in "
+          "JSBSim's units: 'name=value, name=value' (e.g. turbulence: "
+          "'atmosphere/turb-type=3, atmosphere/turbulence/milspec/severity=4')",
+          read_only=True),
     Param("start_delay_s", 1.0, "hold of the flight's first state before it flies (s)",
           read_only=True, lo=0.0, hi=600.0),
     Param("wait_for_subscribers", 0, "start once this many subscribers of vehicle/imu are "
@@ -88,7 +92,8 @@ def flight_config(v: dict) -> FlightConfig:
     """The node's parameters -> :class:`FlightConfig`."""
     return FlightConfig(script=v["script"], aircraft=v["aircraft"], initialize=v["initialize"],
                         rate_hz=v["rate_hz"], start_s=v["start_s"],
-                        duration_s=v["duration_s"], root_dir=v["root_dir"])
+                        duration_s=v["duration_s"], root_dir=v["root_dir"],
+                        properties=v["properties"])
 
 
 class FlightNode(Node):

@@ -27,14 +27,11 @@ from stewart_emulator.errors import StewartError
 from stewart_emulator.ros.executors import MIDDLEWARE_ENV
 from stewart_emulator.ros.fly_runner import (
     ENGAGE_S, FLIGHT_RECORDED, HOLD_S, FlightRun, _account_data, flight_budget, flight_step_s)
-from stewart_emulator.ros.processes import _Watch, _int, _last_line, _number, _stop, process_cpu_s
-from stewart_emulator.ros.runner import RECORDED, RunResult, _account
+from stewart_emulator.ros.processes import (
+    MATCHED, _Watch, _int, _last_line, _number, kill_left, process_cpu_s, stop_in_order)
+from stewart_emulator.ros.runner import RunResult, _account
 
 NODES = ("recorder_node", "emulator_node", "imu_node", "cueing_node", "flight_node")
-#: Matched before the flight starts: the recorder's platform and IMU streams, the IMU's
-#: three inputs.
-MATCHED = [("recorder_node", f"publishers /{t}") for t in RECORDED[1:5]] + [
-    ("imu_node", "inputs_matched")]
 
 
 def _p(**kw) -> list[str]:
@@ -47,7 +44,7 @@ def _args(sc: Scenario, flight: FlightConfig, bag: Path, work: Path, hold_s: flo
     sc.model.save(model)
     sc.host.save(host)
     cueing.write_text(yaml.safe_dump(sc.cueing.to_dict(), sort_keys=False))
-    f = flight.to_dict()
+    f = {**flight.to_dict(), "properties": flight.properties_text()}
     flight_args = _p(**{k: (repr(v) if isinstance(v, str) else float(v)) for k, v in f.items()
                         if v not in ("", 0.0)})
     return {
@@ -114,16 +111,11 @@ def run_flight_processes(sc: Scenario, flight: FlightConfig, bag: str | Path, *,
         at_finish = {n: dict(watch.values.get(n, {})) for n in ("emulator_node", "cueing_node")}
         cpu1, t1 = {n: process_cpu_s(p.pid) for n, p in procs.items()}, time.monotonic()
         watch.spin_for(sc.tail_s)
-        for name in ("flight_node", "cueing_node", "imu_node", "emulator_node",
-                     "recorder_node"):
-            _stop(procs[name], work / f"{name}.log")
-            watch.spin_for(0.2)  # the node's final diagnostics
+        stop_in_order(procs, watch, work, ("flight_node", "cueing_node", "imu_node",
+                                           "emulator_node", "recorder_node"))
         wall = time.monotonic() - t_start
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-        watch.close()
+        kill_left(procs, watch)
     cpu = {n: round((cpu1[n] - cpu0[n]) / max(t1 - t0, 1e-9), 4) for n in cpu0}
     return _result(sc, bag, watch, at_finish, wall, cpu, (hot_s, step_s), hold_s, flight,
                    budget.describe())

@@ -198,3 +198,30 @@ def test_a_users_script_and_aircraft_directory(tmp_path):
     while ref.step():
         pass
     assert f.imu_floats() == ref.imu_floats()  # the same aircraft from elsewhere, same flight
+
+
+def test_properties_set_the_weather_the_flight_flies_in():
+    """MIL-F-8785C turbulence (JSBSim's ``atmosphere/turb-type`` 3) set as the flight's
+    properties: JSBSim holds the values, and the pilot's vertical specific force over 1-8 Hz
+    (where a washout passes motion to the cabin) grows by more than 10x over calm air."""
+    def band_rms(props):
+        f = Flight(FlightConfig("c1722", start_s=10.0, duration_s=20.0, properties=props))
+        for name, value in props:
+            assert f.property(name) == value
+        z = []
+        while f.step():
+            z.append(f.imu_floats()[2])
+        z = np.asarray(z) - np.mean(z)
+        spec = np.abs(np.fft.rfft(z)) ** 2
+        fr = np.fft.rfftfreq(z.size, f.dt_s)
+        return math.sqrt(float(np.sum(spec[(fr >= 1.0) & (fr <= 8.0)]))) / z.size
+
+    calm = band_rms(())
+    rough = band_rms((("atmosphere/turb-type", 3.0),
+                      ("atmosphere/turbulence/milspec/severity", 2.0)))
+    assert rough > 10.0 * calm, (calm, rough)
+    with pytest.raises(ConfigError, match="no JSBSim property 'atmosphere/none'"):
+        Flight(FlightConfig("c1722", properties="atmosphere/none=1"))
+    with pytest.raises(ConfigError, match="given twice"):
+        FlightConfig("c1722", properties="a/b=1, a/b=2")
+    assert FlightConfig("c1722", properties={"a/b": 1}).properties_text() == "a/b=1.0"

@@ -68,3 +68,43 @@ def test_a_flight_file_gives_the_flight_and_the_chain(tmp_path):
     cfg, hold, sc = flight_from_args(p.parse_args(["c1723", "--rate-hz", "100",
                                                    "--cueing", "mpi_table1"]))
     assert cfg.script == "c1723" and hold == 5.0 and sc.command_rate_hz == 100.0
+
+
+def test_a_scenario_without_signals_and_set_properties(tmp_path, capsys):
+    """``--scenario`` gives the chain alone (a flight replaces its signals); ``--set`` adds
+    JSBSim properties to a flight file's own, the command line winning; a malformed one is
+    one line and exit 2."""
+    import argparse
+
+    from stewart_emulator.cli.fly import configure, flight_from_args
+
+    sc_file = tmp_path / "host15.yaml"
+    sc_file.write_text("name: host15\nmodel: models/mpi_reduced_fb5.yaml\nrate_hz: 200\n"
+                       "command_rate_hz: 200\nhost:\n  name: late\n  blocks:\n"
+                       "    - {effect: delay, tau_s: 0.0365}\n"
+                       "imu: {profile: mpi_imu, rate_hz: 200}\n")
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "mpi_reduced_fb5.yaml").write_text(
+        "name: m\nblocks:\n  - {effect: delay, tau_s: 0.035}\n")
+    p = argparse.ArgumentParser()
+    configure(p)
+    cfg, _, sc = flight_from_args(p.parse_args([
+        "c1722", "--scenario", str(sc_file), "--set", "atmosphere/turb-type=3",
+        "--set", "atmosphere/turbulence/milspec/severity=2"]))
+    assert sc.host.name == "late" and sc.rate_hz == 200
+    assert cfg.properties == (("atmosphere/turb-type", 3.0),
+                              ("atmosphere/turbulence/milspec/severity", 2.0))
+    f = tmp_path / "flight.yaml"
+    f.write_text("flight: {script: c1722, properties: {atmosphere/turb-type: 3, "
+                 "atmosphere/turbulence/milspec/severity: 4}}\n")
+    cfg, _, _ = flight_from_args(p.parse_args(
+        [str(f), "--set", "atmosphere/turbulence/milspec/severity=1"]))
+    assert dict(cfg.properties) == {"atmosphere/turb-type": 3.0,
+                                    "atmosphere/turbulence/milspec/severity": 1.0}
+    for bad, words in ((["--set", "atmosphere/turb-type"], "is not NAME=VALUE"),
+                       (["--set", "atmosphere/turb-type=strong"], "is not a number"),
+                       (["--set", "atmosphere/no_such=1"], "no JSBSim property")):
+        assert main(["fly", "c1722", *bad, "--out", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert words in err[-1], err
+    assert not (tmp_path / "out" / "bag").exists()
