@@ -19,13 +19,15 @@ from typing import Callable
 
 import numpy as np
 
-from stewart_emulator.analysis.diagnosis.problem import Problem, offline_power, sensed, through
+from stewart_emulator.analysis.diagnosis.problem import (Problem, band_power, offline_power,
+                                                         offline_spectrum, sensed, through)
 from stewart_emulator.analysis.measurement import channel_value, simulate_states
 from stewart_emulator.core.blocks import Block, DiagnosisContext, ParamSpec, _spec_starts
 from stewart_emulator.core.dofs import dof_index, is_rotation
 from stewart_emulator.core.effects.coupling import CrossBlock
 from stewart_emulator.core.model import Model
 from stewart_emulator.core.registry import EFFECTS
+from stewart_emulator.errors import ConfigError
 
 #: A block with an off-line signature is refuted when it would put this many times more
 #: power between the test lines than the measurement shows there.
@@ -117,16 +119,60 @@ def _offline_ok(problem: Problem, block: Block) -> bool:
     sample-and-hold's images) is refuted when it would put :data:`OFFLINE_FACTOR` times more
     there than the measurement shows (first run, driven DOF).  The block is placed where its
     images are weakest, at the chain's input (a slower stage feeding the platform), so that
-    the refutation never rests on a placement the data do not demand."""
+    the refutation never rests on a placement the data do not demand.
+
+    The chain with the block is simulated in the driven DOF alone when its blocks act on
+    each DOF apart; a nonlinear chain that couples DOFs (the complete model, slow to
+    simulate) carries the block's change of its input through its linearisation about the
+    pose instead (:func:`_offline_linearised`)."""
+    key = ("offline", block)
+    if key not in problem.cache:
+        run, dof = problem.meas.runs[0], problem.dof
+        alone = _chain_alone(problem.model, dof)
+        _, x0, _ = sensed(run, dof, problem.base_states[0])
+        if alone is None and not problem.model.linear:
+            predicted = _offline_linearised(problem, block, x0)
+        else:
+            with_block = Model("offline", (block.with_dofs([dof]),) + (
+                problem.model.blocks if alone is None else alone.blocks))
+            j = dof_index(dof)
+            states = tuple(x[:, j] for x in simulate_states(with_block, run))
+            _, x, _ = sensed(run, dof, states)
+            predicted = offline_power(run, dof, x) - offline_power(run, dof, x0)
+        measured = offline_power(run, dof, run.out[dof][1])
+        problem.cache[key] = bool(predicted <= OFFLINE_FACTOR * measured)
+    return problem.cache[key]
+
+
+def _offline_linearised(problem: Problem, block: Block, x0: np.ndarray) -> float:
+    """The power :func:`_offline_ok` predicts, to first order in the block's change ``e``
+    of the chain's input: the baseline's own output ``x0`` plus ``e`` through the chain's
+    small-signal response ``H`` (per period, at every harmonic of the test period)."""
     run, dof = problem.meas.runs[0], problem.dof
-    with_block = Model("offline", (block.with_dofs([dof]),) + problem.model.blocks)
     j = dof_index(dof)
-    states = tuple(x[:, j] for x in simulate_states(with_block, run))
-    _, x, _ = sensed(run, dof, states)
-    _, x0, _ = sensed(run, dof, problem.base_states[0])
-    predicted = offline_power(run, dof, x) - offline_power(run, dof, x0)
-    measured = offline_power(run, dof, run.out[dof][1])
-    return predicted <= OFFLINE_FACTOR * measured
+    inp = (run.sim_u[:, [j]], run.sim_v[:, [j]], run.sim_a[:, [j]])
+    held = block.with_dofs([dof]).simulate(run.sim_dt_s, *inp)
+    _, xe, _ = sensed(run, dof, tuple((h - x)[:, 0] for h, x in zip(held, inp)))
+    c0, f, free = offline_spectrum(run, dof, x0)
+    ce = offline_spectrum(run, dof, xe)[0]
+    h = problem.model.frequency_response(f, dof)
+    return band_power(c0 + h[None, :] * ce, free) - band_power(c0, free)
+
+
+def _chain_alone(model: Model, dof: str) -> Model | None:
+    """The chain of ``dof`` on its own (each block restricted to it), when none of its
+    blocks couples DOFs: its simulation is the whole model's in that DOF and leaves the
+    other DOFs alone (six times cheaper); None when a block couples DOFs (a cross block,
+    the complete model)."""
+    blocks = []
+    for b in model.blocks_for(dof):
+        if isinstance(b, CrossBlock):
+            return None
+        try:
+            blocks.append(b.with_dofs([dof]))
+        except ConfigError:  # a coupled block that takes every DOF
+            return None
+    return Model(model.name, tuple(blocks))
 
 
 def _class_params(cls: type[Block], problem: Problem, fixed: dict) -> tuple[Param, ...]:
