@@ -9,21 +9,39 @@ Compute is :func:`~stewart_emulator.analysis.campaign.trends`; this module only 
 
 from __future__ import annotations
 
+import hashlib
 import html
+import json
 import math
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from stewart_emulator.analysis.campaign import (PARAMS, PROVENANCE_COLUMNS,  # noqa: E402
+from stewart_emulator.analysis.campaign import (PARAMS, PROVENANCE_COLUMNS,
                                                 REFERENCE_DEFINITION, RecordingResult, Trends,
                                                 date_text)
-from stewart_emulator.analysis.report import html_table, write_html  # noqa: E402
+
+#: Version of the drawing (part of the report's key: a change redraws an unchanged campaign).
+REPORT_VERSION = 2
+#: Beside ``index.html``: the key of what it was written from (:func:`report_key`).
+KEY_FILE = "inputs.sha256"
+
+
+def _plt():
+    """pyplot on the Agg backend, imported on first drawing (the summary lines and a report
+    that is already up to date need none of it)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _html_table(rows: Sequence[dict], caption: str) -> str:
+    from stewart_emulator.analysis.report import html_table
+
+    return html_table(rows, caption)
 
 
 def _x(results: Sequence[RecordingResult], trends: Trends) -> tuple[list, bool]:
@@ -42,7 +60,7 @@ def plot_trend(results: Sequence[RecordingResult], trends: Trends, param: str):
     what, unit, scale = PARAMS[param]
     ref = trends.references[param]
     xs, dated = _x(results, trends)
-    fig, ax = plt.subplots(figsize=(9, 3.6))
+    fig, ax = _plt().subplots(figsize=(9, 3.6))
     ax.axhspan(scale * ref.lo, scale * ref.hi, color="tab:green", alpha=0.18,
                label=f"reference ({ref.n} recordings pooled)")
     ax.axhline(scale * ref.value, color="tab:green", lw=0.8)
@@ -64,18 +82,32 @@ def plot_trend(results: Sequence[RecordingResult], trends: Trends, param: str):
                     fmt="o", color=color, ms=4, capsize=2)
     dep = trends.departures.get(param)
     if dep is not None and xs[dep.index] is not None:
-        ax.annotate(f"left: {dep.recording}\n{dep.verdict or 'no verdict'}",
-                    (xs[dep.index], scale * dep.value), textcoords="offset points",
-                    xytext=(-90, 12), fontsize=8, color="tab:red",
-                    arrowprops={"arrowstyle": "->", "color": "tab:red"})
+        _annotate_departure(ax, xs[dep.index], scale * dep.value,
+                            f"left: {dep.recording}\n{dep.verdict or 'no verdict'}")
     ax.set_ylabel(f"{param} ({unit})")
     ax.set_title(what, fontsize=10)
     ax.set_xlabel("recording start (UTC)" if dated else "recording (date unknown)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="best")  # clear of the points and of the label above
     fig.autofmt_xdate()
     fig.tight_layout()
     return fig
+
+
+def _annotate_departure(ax, x, y: float, text: str) -> None:
+    """The first departure's label, kept inside the axes: beside the point on the side
+    towards the middle (left of a point in the right half, below a point in the upper half),
+    so that neither the title above nor the figure's edge cuts it."""
+    ax.autoscale_view()
+    fx, fy = ax.transAxes.inverted().transform(ax.transData.transform(
+        (ax.xaxis.convert_units(x), y)))
+    right, upper = fx > 0.5, fy > 0.5
+    ax.annotate(text, (x, y), textcoords="offset points",
+                xytext=(-14 if right else 14, -14 if upper else 14),
+                ha="right" if right else "left", va="top" if upper else "bottom",
+                fontsize=8, color="tab:red", annotation_clip=False,
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
+                arrowprops={"arrowstyle": "->", "color": "tab:red"})
 
 
 def _fmt(x: float, scale: float) -> str:
@@ -98,13 +130,13 @@ def flags_table(trends: Trends) -> str:
                                                     f"[{_fmt(d.lo, scale)}, {_fmt(d.hi, scale)}]",
             "the diagnosis there": "" if d is None else (d.verdict or "no verdict"),
             "statement": "" if d is None else d.statement})
-    return html_table(rows, "Parameters against their reference")
+    return _html_table(rows, "Parameters against their reference")
 
 
 def events_table(trends: Trends) -> str:
     rows = [{"effect": e.effect, "first named in": f"{e.recording} ({e.date_utc})",
              "verdict": e.verdict, "statement": e.statement} for e in trends.events]
-    return html_table(rows or [{"effect": "none", "first named in": "", "verdict": "",
+    return _html_table(rows or [{"effect": "none", "first named in": "", "verdict": "",
                                 "statement": "no recording's diagnosis named an effect"}],
                       "What the diagnosis named, first time each")
 
@@ -125,7 +157,7 @@ def recordings_table(results: Sequence[RecordingResult], trends: Trends) -> str:
                 + (" OUT" if out else ""))
         row["verdict"] = r.verdict or ("none" if r.ok else "")
         rows.append(row)
-    return html_table(rows, "Recordings in date order")
+    return _html_table(rows, "Recordings in date order")
 
 
 def provenance_table(results: Sequence[RecordingResult], trends: Trends) -> str:
@@ -170,18 +202,63 @@ def summary_lines(results: Sequence[RecordingResult], trends: Trends) -> list[st
     return out
 
 
-def write_campaign_report(results: Sequence[RecordingResult], trends: Trends,
-                          out_dir: str | Path, title: str = "campaign") -> Path:
-    """``index.html`` (figures embedded and beside it) in ``out_dir``."""
-    figs = {f"trend_{p}": plot_trend(results, trends, p) for p in trends.references}
+def report_key(results: Sequence[RecordingResult], trends: Trends, title: str) -> str:
+    """SHA-256 of what the report shows: every row in date order (provenance included), the
+    trends, the title and :data:`REPORT_VERSION`."""
+    doc = [REPORT_VERSION, title, [results[i].to_json() for i in trends.order],
+           trends.to_json(), {p: list(v) for p, v in trends.outside.items()}]
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def report_current(results: Sequence[RecordingResult], trends: Trends, out_dir: str | Path,
+                   title: str) -> bool:
+    """The report in ``out_dir`` was written from these rows, trends and title (its key file
+    says so, and its page and figures are there)."""
+    out = Path(out_dir)
+    key_file = out / KEY_FILE
+    return (out / "index.html").is_file() and key_file.is_file() \
+        and key_file.read_text().strip() == report_key(results, trends, title) \
+        and all((out / f"trend_{p}.png").is_file() for p in trends.references)
+
+
+def trend_png(results: Sequence[RecordingResult], trends: Trends, param: str) -> bytes:
+    """:func:`plot_trend` drawn into PNG bytes (the report's resolution), its figure closed:
+    one figure of the report, drawn wherever there is a free process."""
+    import io
+
+    from stewart_emulator.analysis.report import PNG_DPI
+
+    fig = plot_trend(results, trends, param)
     try:
-        notes = [f"{REFERENCE_DEFINITION} (K = {trends.k_reference}).",
-                 f"{sum(r.ok for r in results)} of {len(results)} recordings analysed; "
-                 "failed ones are dotted grey lines in the plots (when their date is known) and "
-                 "rows with their error."]
-        tables = [flags_table(trends), events_table(trends), recordings_table(results, trends)]
-        return write_html(out_dir, title, figs, tables + [provenance_table(results, trends)],
-                          notes)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=PNG_DPI)
+        return buf.getvalue()
     finally:
-        for f in figs.values():
-            plt.close(f)
+        _plt().close(fig)
+
+
+def write_campaign_report(results: Sequence[RecordingResult], trends: Trends,
+                          out_dir: str | Path, title: str = "campaign",
+                          figures: dict[str, bytes] | None = None) -> Path:
+    """``index.html`` (figures embedded and beside it) in ``out_dir``; nothing is drawn or
+    written when the report there is current (:func:`report_current`: written from the same
+    rows, trends and title, its key in ``out_dir/inputs.sha256``).  ``figures``: parameter ->
+    its :func:`trend_png`, drawn already (elsewhere); the others are drawn here."""
+    out = Path(out_dir)
+    if report_current(results, trends, out, title):
+        return out / "index.html"
+    from stewart_emulator.analysis.report import write_html
+
+    figures = figures or {}
+    figs = {f"trend_{p}": figures[p] if p in figures else trend_png(results, trends, p)
+            for p in trends.references}
+    notes = [f"{REFERENCE_DEFINITION} (K = {trends.k_reference}).",
+             f"{sum(r.ok for r in results)} of {len(results)} recordings analysed; "
+             "failed ones are dotted grey lines in the plots (when their date is known) and "
+             "rows with their error."]
+    tables = [flags_table(trends), events_table(trends), recordings_table(results, trends)]
+    key_file = out / KEY_FILE
+    key_file.unlink(missing_ok=True)  # a page cut short by an error is never taken as current
+    path = write_html(out, title, figs, tables + [provenance_table(results, trends)], notes)
+    key_file.write_text(report_key(results, trends, title) + "\n")
+    return path

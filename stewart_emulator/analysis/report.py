@@ -293,9 +293,15 @@ def plot_time(res: AnalysisResult, fig=None, n_periods: int = 2):
 # --- HTML ------------------------------------------------------------------------------------
 
 
+#: Resolution of a report's figures (dots per inch).
+PNG_DPI = 110
+
+
 def _png(fig) -> bytes:
+    if isinstance(fig, (bytes, bytearray)):  # drawn already (PNG_DPI), e.g. by another process
+        return bytes(fig)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=PNG_DPI)
     plt.close(fig)
     return buf.getvalue()
 
@@ -330,8 +336,9 @@ _CSS = ("body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222
 def write_html(out_dir: str | Path, title: str, figures: dict[str, Any],
                tables: Sequence[str] = (), notes: Sequence[str] = (),
                lead: Sequence[str] = ()) -> Path:
-    """Write ``index.html`` with the tables and figures (PNG files beside it and embedded);
-    ``lead``: the headline figures, in the terminal's words, above the notes."""
+    """Write ``index.html`` with the tables and figures (PNG files beside it and embedded;
+    a figure is a matplotlib figure or its PNG bytes); ``lead``: the headline figures, in the
+    terminal's words, above the notes."""
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     parts = [f"<h1>{html.escape(title)}</h1>"]

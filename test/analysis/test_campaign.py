@@ -88,3 +88,101 @@ def test_result_survives_its_json():
     assert not back.estimates["first_order_t_b_s"].finite
     row = back.row()
     assert row["date_utc"] == "1970-01-06T00:00:00Z" and row["delay_tau_s"] == 0.03
+
+
+# --- the report: every row, provenance, the label inside its plot, redrawn only on a change ---
+
+
+T0_NS = 1_793_604_600 * 10 ** 9  # 2026-11-02 07:30 UTC, the shipped example's first day
+PROV = {"source_file": "/logs/day{i}.csv", "source_sha256": "ab{i}" + "0" * 60,
+        "source_ends_early": "", "import_map": "/maps/rig.yaml",
+        "import_map_sha256": "cd" + "1" * 62, "import_start_from": "the file name",
+        "import_tool": "stewart-emulator 0.1.0"}
+
+
+def _campaign(n=12, jump_last=True):
+    """n daily recordings of one delay; the last one (when ``jump_last``) 12 ms up, at the top
+    right of its plot -- where the departure's label ran into the title -- and imported."""
+    from dataclasses import replace
+
+    recs = []
+    for i in range(n):
+        tau = 0.030 + (0.012 if jump_last and i == n - 1 else 1e-5 * (-1) ** i)
+        r = _rec(f"day_{i:02d}", 0, tau, effects=("delay",) if tau > 0.04 else ())
+        recs.append(replace(r, start_ns=T0_NS + i * DAY_NS,
+                            provenance={k: v.format(i=i) for k, v in PROV.items()}))
+    return recs
+
+
+def _outside(outer, inner, px=1.0) -> bool:
+    return (inner.x0 < outer.x0 - px or inner.x1 > outer.x1 + px or inner.y0 < outer.y0 - px
+            or inner.y1 > outer.y1 + px)
+
+
+def test_the_departure_label_stays_inside_its_plot_clear_of_the_title():
+    """The label of a departure at the plot's top right corner: inside the axes (so neither
+    the title nor the figure's edge cuts it), not over the title; every text in the figure."""
+    import matplotlib.pyplot as plt
+    from matplotlib.text import Annotation, Text
+
+    from stewart_emulator.analysis.campaign_report import plot_trend
+
+    recs = _campaign()
+    tr = trends(recs)
+    assert tr.departures["delay_tau_s"].recording == "day_11"
+    fig = plot_trend(recs, tr, "delay_tau_s")
+    try:
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        ax = fig.axes[0]
+        (label,) = [t for t in fig.findobj(Annotation) if t.get_text().startswith("left:")]
+        box = label.get_window_extent(r)
+        assert not _outside(ax.bbox, box), (box.extents, ax.bbox.extents)
+        assert not box.overlaps(ax.title.get_window_extent(r))
+        texts = [t for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()]
+        bad = [t.get_text() for t in texts if _outside(fig.bbox, t.get_window_extent(r))]
+        assert not bad
+    finally:
+        plt.close(fig)
+
+
+def test_the_report_holds_every_row_and_provenance_and_redraws_only_a_change(tmp_path):
+    import pandas as pd
+
+    from stewart_emulator.analysis.campaign_report import (KEY_FILE, report_current,
+                                                           trend_png, write_campaign_report)
+    from stewart_emulator.cli.campaign import write_table
+
+    recs = _campaign()
+    tr = trends(recs)
+    page = write_campaign_report(recs, tr, tmp_path / "report", title="c")
+    text = page.read_text()
+    for i, r in enumerate(recs):  # every row, with where it came from
+        assert f"<td>{r.name}</td>" in text
+        for v in r.provenance.values():
+            assert v in text
+    pq, _ = write_table(recs, tr.order, tmp_path)
+    table = pd.read_parquet(pq)
+    table[list(PROV)] = table[list(PROV)].fillna("")
+    assert list(table["recording"]) == [r.name for r in recs]
+    for r, (_, row) in zip(recs, table.iterrows()):
+        assert {k: row[k] for k in PROV} == r.provenance
+
+    # the same rows again: nothing drawn or written
+    assert report_current(recs, tr, tmp_path / "report", "c")
+    stamp = page.stat().st_mtime_ns
+    write_campaign_report(recs, tr, tmp_path / "report", title="c")
+    assert page.stat().st_mtime_ns == stamp
+    # a changed row (another source log) is a changed report; figures drawn elsewhere are used
+    from dataclasses import replace
+
+    moved = recs[:-1] + [replace(recs[-1], provenance={**recs[-1].provenance,
+                                                       "source_file": "/moved/day11.csv"})]
+    assert not report_current(moved, tr, tmp_path / "report", "c")
+    png = trend_png(moved, tr, "delay_tau_s")
+    write_campaign_report(moved, tr, tmp_path / "report", "c", figures={"delay_tau_s": png})
+    assert "/moved/day11.csv" in page.read_text()
+    assert (tmp_path / "report" / "trend_delay_tau_s.png").read_bytes() == png
+    assert report_current(moved, tr, tmp_path / "report", "c")
+    (tmp_path / "report" / KEY_FILE).unlink()  # no key: never taken as current
+    assert not report_current(moved, tr, tmp_path / "report", "c")
