@@ -12,6 +12,12 @@ scheduler is at ``--scheduler ADDRESS`` (its workers must see the bags' paths). 
   its interval, the reference (the first ``--reference`` recordings pooled), the first
   recording that left it and what the diagnosis named there;
 * ``cache/``: one result per (bag content, model, options); a rerun reuses them.
+
+The local workers start while this process reads the model and the bags, forked from one
+fork server that has imported Dask and the package once (:func:`start_fork_server`); the
+newest recordings go first (where a campaign has changed, the diagnosis works longest); the
+table and the report are written by the warm workers, so this process never imports pandas
+or matplotlib for them.  ``--json`` adds where the time went (``timing``).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import logging
 import math
 import os
 import sys
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -91,6 +98,62 @@ def process_recording(recording: str, model_doc: dict, options: dict, content_ha
     return res.to_json()
 
 
+def _timed(recording: str, *args) -> dict:
+    """:func:`process_recording` with how long it took (``_busy_s``, wall; ``_cpu_s``, this
+    process's CPU) and where (``_worker``), for the command's timing; they are taken off
+    before the row is kept."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    doc = process_recording(recording, *args)
+    doc["_busy_s"], doc["_cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    doc["_worker"] = f"{os.uname().nodename}:{os.getpid()}"
+    return doc
+
+
+#: What a worker imports to analyse a recording and to draw the report (matplotlib, through
+#: ``analysis.report``): imported once, into the fork server the local workers are forked
+#: from.  Not pandas: the one worker that writes the table imports it, while the others draw.
+WORKER_MODULES = ("distributed", "stewart_emulator.cli.campaign",
+                  "stewart_emulator.analysis.campaign", "stewart_emulator.analysis.campaign_report",
+                  "stewart_emulator.analysis.report", "stewart_emulator.analysis.diagnosis",
+                  "stewart_emulator.analysis.spectral", "stewart_emulator.cli.analyse",
+                  "stewart_emulator.cli.compare", "stewart_emulator.io.bag",
+                  "stewart_emulator.io.cdr", "stewart_emulator.io.mcap_scan",
+                  "stewart_emulator.io.raw", "stewart_emulator.io.source",
+                  "stewart_emulator.io.truncation")
+#: Dask's settings for the local workers: forked from the fork server; no statistical
+#: profiler (a stack sample every 10 ms, under the GIL, cost a heavy recording 25-50 % more
+#: CPU: 5.4-5.5 s against 3.6-4.4 s measured on one worker).
+LOCAL_CONFIG = {"distributed.worker.multiprocessing-method": "forkserver",
+                "distributed.worker.profile.enabled": False}
+
+
+def start_fork_server() -> None:
+    """Start (once per process) the fork server the local workers are forked from, with
+    :data:`WORKER_MODULES` preloaded and the environment Dask gives a worker (one BLAS thread
+    each: the server imports numpy, so the setting must be there before it does).  A worker is
+    then a fork of a process that has imported everything: no worker imports the package, and
+    this process need not have imported it either -- the server imports while this one reads
+    the model and the bags."""
+    import multiprocessing
+    from multiprocessing import forkserver
+
+    import dask.config
+
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_MODULES))
+    env = {k: str(v) for k, v in
+           (dask.config.get("distributed.nanny.pre-spawn-environ", None) or {}).items()}
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        forkserver.ensure_running()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _identify(recording: str) -> tuple[str, int | None, str]:
     """``(content hash, start ns, error)`` of a bag; the error is '' when it could be read."""
     from stewart_emulator.errors import StewartError
@@ -114,7 +177,7 @@ class _Serial:
 
     def run(self, jobs, on_done) -> None:
         for i, args in jobs:
-            on_done(i, process_recording(*args))
+            on_done(i, _timed(*args))
 
     def close(self) -> None:
         pass
@@ -137,9 +200,13 @@ class _Dask:
                 raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({err})") \
                     from err
         else:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                        processes=True, dashboard_address=None,
-                                        silence_logs=logging.ERROR)
+            import dask.config
+
+            start_fork_server()
+            with dask.config.set(LOCAL_CONFIG):
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                            processes=True, dashboard_address=None,
+                                            silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
 
     def run(self, jobs, on_done) -> None:
@@ -148,8 +215,8 @@ class _Dask:
         from stewart_emulator.analysis.campaign import failed
 
         futures = {}
-        for i, args in jobs:
-            fut = self.client.submit(process_recording, *args, pure=False,
+        for k, (i, args) in enumerate(jobs):  # in the order given, whichever worker is free
+            fut = self.client.submit(_timed, *args, pure=False, priority=len(jobs) - k,
                                      key=f"recording-{i}-{os.getpid()}-{time.time_ns()}")
             futures[fut] = (i, args)
         for fut in as_completed(list(futures)):
@@ -163,19 +230,81 @@ class _Dask:
                 doc["_transient"] = True
             on_done(i, doc)
 
+    @property
+    def local(self) -> bool:
+        """The workers share this machine's files (a LocalCluster)."""
+        return self.cluster is not None
+
+    def call_all(self, calls) -> list:
+        """``[fn(*args) for fn, args in calls]``, at once on the workers."""
+        futs = [self.client.submit(fn, *args, pure=False) for fn, args in calls]
+        return self.client.gather(futs)
+
     def close(self) -> None:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
 
 
+class _Ahead:
+    """An executor made by ``factory`` in a thread of its own, started (:meth:`start`) before
+    it is needed -- the workers start while this process reads the model and the bags -- or
+    on first use.  :meth:`close` closes it if it was made."""
+
+    def __init__(self, factory) -> None:
+        self._factory, self._thread, self._made, self._err = factory, None, None, None
+
+    def start(self) -> "_Ahead":
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._make, name="campaign-workers",
+                                            daemon=True)
+            self._thread.start()
+        return self
+
+    def _make(self) -> None:
+        try:
+            self._made = self._factory()
+        except BaseException as err:  # noqa: BLE001  (raised where the executor is used)
+            self._err = err
+
+    @property
+    def started(self) -> bool:
+        return self._thread is not None
+
+    def get(self):
+        self.start()._thread.join()
+        if self._err is not None:
+            raise self._err
+        return self._made
+
+    def run(self, jobs, on_done) -> None:
+        self.get().run(jobs, on_done)
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._thread.join()
+            if self._made is not None:
+                self._made.close()
+
+
+def newest_first(jobs: list) -> list:
+    """The jobs by the recording's start time, newest first (undated last): where a campaign
+    has changed -- its latest days -- the diagnosis fits the most, so the longest recordings
+    start first and no worker is left with one while the others wait."""
+    return sorted(jobs, key=lambda job: (job[1][4] is None, -(job[1][4] or 0)))
+
+
 def run_campaign(recordings: list[str], model, options, out_dir: str | Path, *,
-                 executor=None, use_cache: bool = True, progress=None) -> list:
+                 executor=None, use_cache: bool = True, progress=None,
+                 close_executor: bool = True, timing: dict | None = None) -> list:
     """Every recording's :class:`~stewart_emulator.analysis.campaign.RecordingResult`, in the
     order given: from ``out_dir/cache`` when the same bag content was analysed with the same
     model and options, else computed by ``executor`` -- an object with ``run(jobs, on_done)``
     and ``close()``, or a factory of one, called only when something is left to compute
-    (None: in this process, one after another).  The executor is closed at the end."""
+    (None: in this process, one after another), newest recording first (:func:`newest_first`).
+    The executor is closed at the end unless ``close_executor`` is False.  ``timing``, when
+    given, receives the seconds each worker spent analysing (``busy_s``, wall, and ``cpu_s``,
+    its CPU: worker -> s)."""
     from stewart_emulator import __version__
     from stewart_emulator.analysis.campaign import RESULT_VERSION, RecordingResult, failed
     from stewart_emulator.io.recordings import ResultCache, cache_key, provenance
@@ -187,6 +316,8 @@ def run_campaign(recordings: list[str], model, options, out_dir: str | Path, *,
     keys: dict[int, str] = {}
     jobs = []
     reused = 0
+    timing = {} if timing is None else timing
+    busy, cpu = timing.setdefault("busy_s", {}), timing.setdefault("cpu_s", {})
     for i, rec in enumerate(recordings):
         digest, start, err = _identify(rec)
         if err:
@@ -210,6 +341,9 @@ def run_campaign(recordings: list[str], model, options, out_dir: str | Path, *,
 
     def done(i: int, doc: dict) -> None:
         transient = doc.pop("_transient", False)
+        worker = doc.pop("_worker", "?")
+        busy[worker] = busy.get(worker, 0.0) + doc.pop("_busy_s", 0.0)
+        cpu[worker] = cpu.get(worker, 0.0) + doc.pop("_cpu_s", 0.0)
         if not transient and not doc.get("error", "").startswith("internal error"):
             cache.put(keys[i], doc)
         doc["recording"] = recordings[i]  # as the user named it
@@ -225,9 +359,10 @@ def run_campaign(recordings: list[str], model, options, out_dir: str | Path, *,
         elif callable(executor):  # a factory: the cluster starts only when there is work
             executor = executor()
         try:
-            executor.run(jobs, done)
+            executor.run(newest_first(jobs), done)
         finally:
-            executor.close()
+            if close_executor:
+                executor.close()
     # where each imported bag came from, read from the bag as its date is (not cached)
     return [replace(r, provenance=origin) if (origin := provenance(rec)) else r
             for r, rec in zip(results, recordings)]
@@ -259,38 +394,85 @@ def write_table(results: list, order, out_dir: Path) -> tuple[Path, Path]:
     return pq, csv
 
 
+def _computes(args: argparse.Namespace, out: Path) -> bool:
+    """A run that will analyse something for sure: the cache is off, or there is none yet
+    (then the local workers are started at once, before the model and the bags are read)."""
+    return args.no_cache or not any((out / "cache").glob("*.json"))
+
+
+def write_outputs(results: list, tr, out: Path, title: str, pool=None) -> tuple:
+    """The table (:func:`write_table`) and the report, on the local workers when ``pool`` has
+    them (warm, all at once: the table, each figure, then the page), else here; nothing of
+    the report when it is current (the same rows, trends and title)."""
+    from stewart_emulator.analysis.campaign_report import (report_current, trend_png,
+                                                           write_campaign_report)
+
+    where = out.absolute()  # a worker's directory need not be this one's
+    draw = not report_current(results, tr, where / "report", title)
+    ex = pool.get() if pool is not None and pool.started else None
+    if ex is not None and getattr(ex, "local", False):
+        params = list(tr.references) if draw else []
+        done = ex.call_all([(write_table, (results, tr.order, where))]
+                           + [(trend_png, (results, tr, p)) for p in params])
+        if draw:
+            ex.call_all([(write_campaign_report, (results, tr, where / "report", title,
+                                                  dict(zip(params, done[1:]))))])
+    else:
+        write_table(results, tr.order, where)
+        if draw:
+            write_campaign_report(results, tr, where / "report", title)
+    return out / "campaign.parquet", out / "campaign.csv", out / "report" / "index.html"
+
+
 def run(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    _check(args)
+    out = Path(args.out)
+    workers = args.workers or os.cpu_count() or 1
+    pool = _Ahead(lambda: _Dask(workers, args.scheduler))
+    if args.scheduler is None and _computes(args, out):
+        start_fork_server()  # imports for the workers while this process reads (below)
+        pool.start()
+    try:
+        return _run(args, out, workers, pool, t0)
+    finally:
+        pool.close()
+
+
+def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: float) -> int:
     from stewart_emulator.analysis.campaign import CampaignOptions, trends
-    from stewart_emulator.analysis.campaign_report import summary_lines, write_campaign_report
+    from stewart_emulator.analysis.campaign_report import summary_lines
     from stewart_emulator.cli.paths import write_json
     from stewart_emulator.cli.progress import Progress
     from stewart_emulator.core.model import Model
     from stewart_emulator.io.recordings import find_recordings
 
-    _check(args)
     model = Model.load(args.model)
     options = CampaignOptions(args.dof, args.input_topic, args.output_topic, args.period_s,
                               args.sensor_model)
     recordings = find_recordings(args.bags)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     prog = Progress("campaign", total=len(recordings))
-    where = args.scheduler or f"{args.workers or os.cpu_count() or 1} local worker(s)"
+    where = args.scheduler or f"{workers} local worker(s)"
     prog.message(f"campaign: {len(recordings)} recording(s) on {where}")
-    workers = args.workers or os.cpu_count() or 1
-    results = run_campaign(recordings, model, options, out,
-                           executor=lambda: _Dask(workers, args.scheduler),
-                           use_cache=not args.no_cache, progress=prog)
+    timing: dict = {}
+    results = run_campaign(recordings, model, options, out, executor=pool,
+                           use_cache=not args.no_cache, progress=prog, close_executor=False,
+                           timing=timing)
+    t_analysed = time.perf_counter()
     n_err = sum(not r.ok for r in results)
     prog.finish(f"{len(results)} recording(s), {n_err} failed")
     tr = trends(results, args.reference)
-    pq, csv = write_table(results, tr.order, out)
     (out / "trends.json").write_text(json.dumps(tr.to_json(), indent=2) + "\n")
-    report = write_campaign_report(results, tr, out / "report", title=f"campaign: "
-                                   f"{len(results)} recordings against {model.name}")
+    pq, csv, report = write_outputs(results, tr, out, f"campaign: {len(results)} recordings "
+                                    f"against {model.name}", pool)
     for line in summary_lines(results, tr):
         print(line, file=sys.stderr)
     print(f"table {pq} ({csv.name})\nreport {report}", file=sys.stderr)
     write_json({"recordings": [results[i].to_json() for i in tr.order],
-                "trends": tr.to_json()}, args.json)
+                "trends": tr.to_json(),
+                "timing": {"on": where, "analysed_after_s": t_analysed - t0,
+                           "written_after_s": time.perf_counter() - t0,
+                           **{k: sorted(timing[k].values(), reverse=True)
+                              for k in ("busy_s", "cpu_s")}}}, args.json)
     return 0

@@ -75,7 +75,8 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The CLI's parser: every command's, or ``only`` that one's (its module alone imported)."""
     parser = _Parser(prog="stewart-emulator", description="Emulate the MPI Stewart platform on "
                      "a larger motion system; analyse and diagnose platform models.",
                      epilog="Run 'stewart-emulator COMMAND --help' for a command's options; "
@@ -85,6 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
                                 title="commands")
     for name in COMMANDS:
+        if only is not None and name != only:
+            continue
         modname = f"stewart_emulator.cli.{name}"
         if importlib.util.find_spec(modname) is None:
             continue
@@ -99,7 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # a command imports its own module only: the others' imports are no part of its start
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     if getattr(args, "_run", None) is None:  # no command: the overview, on stdout, not an error
         parser.print_help()

@@ -185,3 +185,34 @@ def test_unreachable_scheduler_exits_2(checks, tmp_path, capsys):
                "--no-cache"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and "cannot reach the Dask scheduler" in err[-1]
+
+
+def test_the_newest_recordings_go_first_and_timing_stays_out_of_the_rows(checks, tmp_path):
+    """The jobs reach the executor newest first (the days a campaign has changed on, which
+    the diagnosis works longest at); the worker's timing (``_busy_s``, ``_cpu_s``,
+    ``_worker``) is counted per worker and kept out of the cache and the rows."""
+    from stewart_emulator.analysis.campaign import failed
+
+    d, days, bags, _ = checks
+    order, timing = [], {}
+
+    class Timed:
+        def run(self, jobs, on_done):
+            for i, args in jobs:
+                order.append(Path(args[0]).name)
+                doc = failed(args[0], Path(args[0]).name, "timed", args[3], args[4]).to_json()
+                on_done(i, {**doc, "_busy_s": 2.0, "_cpu_s": 1.5, "_worker": f"w{i % 2}"})
+
+        def close(self):
+            pass
+
+    model = Model.load(d / "site" / "nominal.yaml")
+    rows = run_campaign([str(b) for b in bags], model, CampaignOptions(), tmp_path,
+                        executor=Timed(), timing=timing)
+    assert order == [f"day_{i:02d}" for i in reversed(range(N_DAYS))]
+    assert timing["busy_s"] == {"w0": 2.0 * 4, "w1": 2.0 * 3}
+    assert timing["cpu_s"] == {"w0": 1.5 * 4, "w1": 1.5 * 3}
+    cached = [json.loads(p.read_text()) for p in (tmp_path / "cache").glob("*.json")]
+    assert len(cached) == N_DAYS
+    assert not any(k.startswith("_") for doc in cached for k in doc)
+    assert not any(k.startswith("_") for r in rows for k in r.to_json())
