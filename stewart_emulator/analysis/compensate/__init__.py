@@ -59,7 +59,7 @@ from stewart_emulator.analysis.compensate.host import (
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.core.model import Model
 from stewart_emulator.core.series import TimeSeries
-from stewart_emulator.errors import ConfigError
+from stewart_emulator.errors import AnalysisError, ConfigError
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,9 @@ class CompensateResult:
     dofs: dict
     model: Model
     envelope: EnvelopeCheck
+    #: DOFs the recording moved but could not identify the host in (an ordinary run's quiet
+    #: DOF): DOF -> why; left as the target, not compensated.  Only when no DOF was named.
+    left_out: dict = field(default_factory=dict)
 
     def largest_gain_errors(self, dof: str) -> tuple[LargestGainError, LargestGainError]:
         """Before (measured) and after (predicted) in ``dof``: the summary's, the JSON's and
@@ -128,6 +131,7 @@ class CompensateResult:
             "dofs": dofs,
             "envelope": self.envelope.to_json(),
             "model": self.model.to_dict(),
+            "left_out": dict(self.left_out),
             "metric": "weighted relative RMS line misfit against the target (docs/"
                       "compensation.md)"}
 
@@ -152,6 +156,8 @@ class CompensateResult:
                        "(predicted)")
             for lab, g in zip(BEFORE_AFTER, self.largest_gain_errors(d)):
                 out.append(f"  {lab}: {g.text()}")
+        for d, why in self.left_out.items():
+            out.append(f"{d}: left out (the target's, not compensated): {why}")
         out.append(f"envelope: {'inside' if self.envelope.ok else 'OUTSIDE'} Table 1 "
                    f"(worst: {self.envelope.worst})")
         out.append(f"model {self.model.describe()}")
@@ -179,23 +185,35 @@ def compensate(setpoint: TimeSeries, pose: TimeSeries, imu: TimeSeries, target: 
         raise ConfigError("the target must be linear (a chain the emulator can invert into)")
     if not (gain_limit_db > 0 and math.isfinite(gain_limit_db)):
         raise ConfigError(f"gain limit must be a positive number of dB, got {gain_limit_db}")
+    named = bool(dofs)
     dofs = list(dofs) if dofs else excited_dofs(setpoint)
     if len(setpoint):  # the motion base's rise before the first setpoint: not measured
         pose, imu = pose.since(float(setpoint.t_s[0])), imu.since(float(setpoint.t_s[0]))
     if not dofs:
         raise CompensationError("the setpoint drives no DOF")
     results: dict[str, DofResult] = {}
+    left_out: dict[str, str] = {}
     for d in dofs:
-        host = identify_host(pose, imu, d, sensor, period_s=period_s)
-        comp = design_compensation(host, target, host.freq_hz, gain_limit_db)
-        results[d] = _predict(setpoint, imu, d, host, comp, target, sensor, period_s)
+        try:
+            host = identify_host(pose, imu, d, sensor, period_s=period_s)
+            comp = design_compensation(host, target, host.freq_hz, gain_limit_db)
+            results[d] = _predict(setpoint, imu, d, host, comp, target, sensor, period_s)
+        except (AnalysisError, CompensationError) as exc:
+            # a DOF the user named must be compensated; of the DOFs an ordinary run (a
+            # flight) merely moves, those too quiet to identify are said and left as the target
+            if named:
+                raise
+            left_out[d] = str(exc)
+    if not results:
+        raise CompensationError("no DOF of the recording identifies the host: " + "; ".join(
+            f"{d}: {why}" for d, why in left_out.items()))
     model = compensated_model(target, [r.comp for r in results.values()])
     env = check_envelope(model, setpoint)
     if not env.ok:
         raise CompensationError(f"the compensated command leaves the platform envelope for "
                                 f"this test signal ({env.worst}); lower the signal's amplitude "
                                 "or the gain limit")
-    return CompensateResult(target, sensor_name, sensor, results, model, env)
+    return CompensateResult(target, sensor_name, sensor, results, model, env, left_out)
 
 
 def _predict(setpoint, imu, dof, host: HostFit, comp: Compensation, target: Model,
