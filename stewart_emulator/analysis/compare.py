@@ -149,11 +149,20 @@ def misfit(meas: Measurement, predicted: Sequence[np.ndarray]) -> Misfit:
     return Misfit(err, chi2, meas.real_dof, chan_err, chi2_floor)
 
 
-def weighted_residuals(meas: Measurement, predicted: Sequence[np.ndarray]) -> np.ndarray:
-    """Real vector whose squared sum is ``misfit(...).chi2`` (for least squares)."""
+def residual_weights(meas: Measurement) -> list[np.ndarray]:
+    """Square roots of each channel's line weights (:func:`line_weights`), channel order:
+    what :func:`weighted_residuals` multiplies by (computed once per fit)."""
+    return [np.sqrt(line_weights(ch)) for ch in meas.channels]
+
+
+def weighted_residuals(meas: Measurement, predicted: Sequence[np.ndarray],
+                       weights: Sequence[np.ndarray] | None = None) -> np.ndarray:
+    """Real vector whose squared sum is ``misfit(...).chi2`` (for least squares);
+    ``weights`` are :func:`residual_weights` of ``meas`` when given."""
     parts = []
-    for ch, p in zip(meas.channels, predicted):
-        wr = (ch.measured - p) * np.sqrt(line_weights(ch))
+    sw = residual_weights(meas) if weights is None else weights
+    for ch, p, w in zip(meas.channels, predicted, sw):
+        wr = (ch.measured - p) * w
         if ch.kind == "dc":
             parts.append(wr.real)
         else:

@@ -26,7 +26,10 @@ Keys (each beside its baseline, measured in the same run; best of ``repeats``):
   the base, an 80 s pitch multisine (7 periods of 10 s, 5 s fades, 100 Hz), the truth that
   model with a hidden pitch resonance; baseline ``diagnose_full_df_only_s``;
   ``compare_full_s``: one ``compare`` of the same bag against ``mpi_full``;
-* ``*_s_per_min``: seconds of diagnosis per minute of recording.
+* ``*_s_per_min``: seconds of diagnosis per minute of recording;
+* ``*_cpu_s``: the same diagnosis's processor time (s) -- on a shared machine the wall time
+  also counts other work (and a multi-threaded BLAS waiting for cores), the processor time
+  only this one.
 """
 
 from __future__ import annotations
@@ -214,12 +217,18 @@ def _df_any(bag: Path, dof: str) -> None:
 
 
 def _best(fn, repeats: int) -> tuple[float, object]:
-    best, out = float("inf"), None
+    return _timed(fn, repeats)[0::2]
+
+
+def _timed(fn, repeats: int) -> tuple[float, float, object]:
+    """Best wall time (s), best processor time (s) and the result of ``repeats`` calls."""
+    best, cpu, out = float("inf"), float("inf"), None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
-    return best, out
+        cpu = min(cpu, time.process_time() - c0)
+    return best, cpu, out
 
 
 def _effects(d) -> set:
@@ -232,9 +241,10 @@ def _car_figures(tmp: Path, repeats: int) -> dict[str, float]:
     bag = tmp / "car"
     _write_car_bag(bag, Model.reduced(5.0, 0.05).with_block(block_from_dict(
         {"effect": "lowpass", "fc_hz": 2.0, "order": 1, "dofs": ["surge"]})))
-    t_diag, d = _best(lambda: _diagnose(bag, base, "surge"), repeats)
-    t_df, _ = _best(lambda: _df_any(bag, "surge"), repeats)
+    t_diag, c_diag, d = _timed(lambda: _diagnose(bag, base, "surge"), repeats)
+    t_df, c_df, _ = _timed(lambda: _df_any(bag, "surge"), repeats)
     return {"diagnose_car_s": t_diag, "diagnose_car_df_only_s": t_df,
+            "diagnose_car_cpu_s": c_diag, "diagnose_car_df_only_cpu_s": c_df,
             "diagnose_car_over_df": t_diag / max(t_df, 1e-12),
             "diagnose_car_s_per_min": t_diag * 60.0 / CAR_S,
             "diagnose_car_verdict_ok": float(_effects(d) == {"lowpass", "delay"})}
@@ -248,10 +258,11 @@ def _full_figures(tmp: Path, repeats: int) -> dict[str, float]:
     _write_full_bag(bag, base.with_block(block_from_dict(
         {"effect": "resonance", "freq_hz": 5.7, "damping": 0.25, "dofs": ["pitch"]})))
     duration = FULL_PERIODS * 10.0 + 2 * FULL_FADE_S
-    t_diag, d = _best(lambda: _diagnose(bag, base, "pitch"), repeats)
-    t_cmp, _ = _best(lambda: _compare(bag, base, "pitch"), repeats)
+    t_diag, c_diag, d = _timed(lambda: _diagnose(bag, base, "pitch"), repeats)
+    t_cmp, c_cmp, _ = _timed(lambda: _compare(bag, base, "pitch"), repeats)
     t_df, _ = _best(lambda: _df_only(bag, "pitch", FULL_RATE_HZ), repeats)
     return {"diagnose_full_s": t_diag, "diagnose_full_df_only_s": t_df,
+            "diagnose_full_cpu_s": c_diag, "compare_full_cpu_s": c_cmp,
             "diagnose_full_over_df": t_diag / max(t_df, 1e-12),
             "diagnose_full_s_per_min": t_diag * 60.0 / duration, "compare_full_s": t_cmp,
             "diagnose_full_verdict_ok": float(_effects(d) == {"resonance", None})}
@@ -273,11 +284,12 @@ def run(quick: bool = False) -> dict[str, float]:
         pair = Path(tmp) / "pair"
         _write_bag(pair, Model.reduced(5.0, 0.047).with_block(block_from_dict(
             {"effect": "resonance", "freq_hz": 5.7, "damping": 0.25, "dofs": ["heave"]})))
-        t_diag, d = _best(lambda: _diagnose(nl, base), repeats)
-        t_df, _ = _best(lambda: _df_only(nl), repeats)
+        t_diag, c_diag, d = _timed(lambda: _diagnose(nl, base), repeats)
+        t_df, c_df, _ = _timed(lambda: _df_only(nl), repeats)
         t_lin, _ = _best(lambda: _diagnose(lin, base), repeats)
         t_pair, dp = _best(lambda: _diagnose(pair, base), repeats)
         out = {"diagnose_s": t_diag, "diagnose_df_only_s": t_df,
+               "diagnose_cpu_s": c_diag, "diagnose_df_only_cpu_s": c_df,
                "diagnose_over_df": t_diag / max(t_df, 1e-12),
                "diagnose_s_per_min": t_diag,  # a 60 s recording
                "diagnose_candidates": float(len(d.candidates)),

@@ -263,7 +263,9 @@ def _against_nested(fit: CandidateFit, fits: list, n: int) -> CandidateFit:
 def _refine_by_simulation(problem: Problem, verdict: CandidateFit, base) -> CandidateFit:
     """The verdict re-fitted on simulations of the written model, so that its parameters,
     intervals and error are those of the model ``--write-model`` writes (what ``compare``
-    shows); the first fit is kept when the refinement does not improve it."""
+    shows); the first fit is kept when the refinement does not improve it.  A written model
+    that appends to the baseline (or changes its delays) is simulated by composition onto
+    the baseline's simulation (:meth:`~.problem.Problem.states_of`), not whole."""
     sim = Simulated(verdict.candidate, verdict.params)
     first = dataclasses.replace(verdict, error=misfit(problem.meas, sim.predict(
         problem, verdict.params)).error)

@@ -150,9 +150,11 @@ def setup(problem: Problem, cand: Candidate) -> Setup | None:
     def values(z):
         return {p.name: _from_z(p.spec, float(zi)) for p, zi in zip(params, z)}
 
+    weights = problem.residual_weights()
+
     def resid(z):
         try:
-            return weighted_residuals(problem.meas, cand.predict(problem, values(z)))
+            return weighted_residuals(problem.meas, cand.predict(problem, values(z)), weights)
         except (ValueError, FloatingPointError, ZeroDivisionError):
             return np.full(problem.meas.real_dof, 1e6)
 

@@ -21,6 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
+from stewart_emulator.analysis.compare import residual_weights
 from stewart_emulator.analysis.measurement import (Measurement, Run, channel_value,
                                                    predict_channels, sensed_outputs,
                                                    simulate_states, window)
@@ -106,8 +107,17 @@ class Problem:
 
     def peak_speed(self) -> float:
         """Largest speed of the driven setpoint (m/s or rad/s), first run."""
-        run = self.meas.runs[0]
-        return float(np.max(np.abs(run.sim_v[:, dof_index(self.dof)])))
+        if "peak_speed" not in self.cache:
+            run = self.meas.runs[0]
+            self.cache["peak_speed"] = float(np.max(np.abs(run.sim_v[:, dof_index(self.dof)])))
+        return self.cache["peak_speed"]
+
+    def residual_weights(self) -> list[np.ndarray]:
+        """:func:`~stewart_emulator.analysis.compare.residual_weights` of the measurement,
+        computed once."""
+        if "weights" not in self.cache:
+            self.cache["weights"] = residual_weights(self.meas)
+        return self.cache["weights"]
 
     def band_hz(self) -> tuple[float, float]:
         """Lowest and highest line of the driven DOF's describing function (Hz)."""
