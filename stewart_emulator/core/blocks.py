@@ -125,6 +125,9 @@ class Block:
     #: two-DOF block), ``""`` (never added: e.g. a compensation block; it may still be
     #: re-fitted where a model has it).
     offer: ClassVar[str] = ""
+    #: A second block of this effect is a distinct physical effect, offered as a missing one
+    #: where the chain has one already (a host's second structural mode beside its first).
+    repeatable: ClassVar[bool] = False
     #: Parameters that are corner frequencies (Hz): they must lie in the measured band.
     CORNERS: ClassVar[tuple[str, ...]] = ()
     #: The effect puts power between the test lines (a sample-and-hold's images): the

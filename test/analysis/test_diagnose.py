@@ -188,3 +188,29 @@ def test_refit_of_a_nonlinear_block():
     assert (v.candidate.action, v.candidate.effect) == ("refit", "rate_limit")
     assert v.params["max_rate"] == pytest.approx(0.035, rel=0.03)
     assert v.error < 0.1 * d.baseline_error
+
+
+@pytest.mark.parametrize("hidden", [True, False])
+def test_a_second_mode_beside_one_the_model_has(hidden):
+    """A host with a mode above the test band (the SRS preset's 14 Hz) and, hidden, a second
+    one in it: "add resonance" is offered although the chain has a resonance, and named with
+    the hidden mode in its interval; with no second mode there is no false alarm."""
+    from dataclasses import replace
+
+    from stewart_emulator.core.effects.resonance import Resonance
+
+    case = make_case(2001, "none")
+    base = case.baseline.with_block(Resonance(freq_hz=14.0, damping=0.1))
+    truth = base.with_block(Resonance(freq_hz=4.0, damping=0.2)) if hidden else base
+    case = replace(case, baseline=base, truth=truth)
+    d = D.diagnose(_meas(case), base)
+    if not hidden:
+        assert d.verdict is None, d.summary()
+        return
+    v = d.verdict
+    assert v is not None and (v.candidate.action, v.candidate.effect) == ("add", "resonance"), \
+        d.summary()
+    for key, want in (("freq_hz", 4.0), ("damping", 0.2)):
+        lo, hi = v.ci95[key]
+        se = (hi - lo) / (2 * 1.96)
+        assert abs(v.params[key] - want) <= 4 * se, (key, v.params[key], (lo, hi))

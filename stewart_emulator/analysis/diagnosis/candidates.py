@@ -586,11 +586,12 @@ class Simulated(Candidate):
 
 def linear_factory(problem: Problem) -> list[Candidate]:
     """Add every linear single-DOF effect offered (``offer == "linear"``) that the driven
-    DOF's chain does not have yet, in each of its variants."""
+    DOF's chain does not have yet (or has, for a repeatable one: a second mode), in each of
+    its variants."""
     have = {b.effect for b in problem.model.blocks_for(problem.dof)}
     ctx = context(problem)
     return [AddLinear(cls, fixed) for name, cls in EFFECTS.items()
-            if cls.offer == "linear" and name not in have
+            if cls.offer == "linear" and (name not in have or cls.repeatable)
             for fixed in cls.diagnosis_variants(ctx)]
 
 

@@ -24,6 +24,9 @@ class Resonance(LinearBlock):
     }
 
     offer = "linear"
+    #: a structure has more than one mode: a chain with one (the SRS preset's 14 Hz) may
+    #: still miss another
+    repeatable = True
     CORNERS = ("freq_hz",)
 
     @classmethod
