@@ -3,7 +3,7 @@
 #
 # The quick run (the default, about 9 minutes on 2 cores) leaves out the tests marked
 # ``slow`` (the long pipeline and simulation cases, 15 s or more each); ``--all`` runs
-# every test, as CI does (.ci/run; about 32 minutes).
+# every test, as CI does (.ci/run; about 30 minutes).
 #
 # Two phases: the tests that share the cores well (numerics, bags, analyses) run on two
 # workers; then the tests that drive real-time ROS nodes (marked ``realtime`` by
