@@ -381,9 +381,10 @@ class Flight:
             if not self._fdm.run_ic():
                 raise FlightError(f"JSBSim could not initialise {cfg.describe()}")
             self._pm = self._fdm.get_property_manager()
+            self.aircraft_name = str(self._fdm.get_aircraft().get_aircraft_name())
             for name, value in cfg.properties:
                 self.require(name)
-                self._fdm[name] = value
+                self.set_property(name, value)
         except (RuntimeError, OSError) as exc:  # JSBSim's BaseError is a RuntimeError
             if isinstance(exc, StewartError):
                 raise
@@ -391,11 +392,9 @@ class Flight:
                               ) from exc
         self.dt_s = float(self._fdm.get_delta_t())
         self.rate_hz = 1.0 / self.dt_s
-        pm = self._fdm.get_property_manager()
+        pm = self._pm
         self._pilot = [pm.get_node(p) for p in _PILOT]
         self._data = [(k, pm.get_node(p), s) for k, p, s in FLIGHT_DATA if pm.hasNode(p)]
-        self._pm = pm
-        self.aircraft_name = str(self._fdm.get_aircraft().get_aircraft_name())
         self.planned_duration_s = self._plan()
         self.steps = 0
         self.finished = False
@@ -502,9 +501,7 @@ class Flight:
 
     def require(self, name: str) -> None:
         if not self._pm.hasNode(name):
-            who = getattr(self, "aircraft_name", "") or str(
-                self._fdm.get_aircraft().get_aircraft_name())
-            raise ConfigError(f"{who} has no JSBSim property {name!r}")
+            raise ConfigError(f"{self.aircraft_name} has no JSBSim property {name!r}")
 
     def set_property(self, name: str, value: float) -> None:
         """Set a JSBSim property (a control: ``fcs/elevator-cmd-norm``, ...)."""
