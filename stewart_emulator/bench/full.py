@@ -3,9 +3,13 @@
 Keys (each beside a baseline measured in the same run; per-call costs are the best of five
 batches):
 
-* ``full_step_us``: one 1 kHz tick of ``full_dynamics`` (all six DOFs) on a moving command;
-  baseline ``full_rhs_us``, one evaluation of the closed-loop right-hand side (the floor of a
-  tick); ``full_step_100hz_us`` is a 100 Hz tick (ten 1 ms sub-steps).
+* ``full_step_us``: one 1 kHz tick of ``full_dynamics`` (all six DOFs) on a moving command,
+  the compiled tick a node runs; baseline ``full_step_numpy_us``, the same tick in numpy
+  (:meth:`FullDynamicsState.step_reference`, the arithmetic the kernel is tested against),
+  and ``full_rhs_us``, one numpy evaluation of the closed-loop right-hand side;
+  ``full_step_100hz_us`` is a 100 Hz tick (ten 1 ms sub-steps);
+* ``full_sim_s_per_min``: :meth:`FullDynamics.simulate` of one minute at 1 kHz in one compiled
+  loop (the diagnosis's and ``compare``'s base simulation).
 * ``fk_solve_us``, ``fk_iterations_max``: Newton-Raphson forward kinematics from the previous
   tick's pose (1 kHz trajectory) and from guesses 2 mm / 2 mrad off on random workspace poses;
   baseline ``ik_solve_us``, one inverse kinematics.
@@ -43,12 +47,24 @@ def _per_call_us(fn, n: int, batches: int = 5) -> float:
     return best * 1e6
 
 
-def _step_us(rate_hz: float, n: int) -> float:
+def _step_us(rate_hz: float, n: int, reference: bool = False) -> float:
     pos, vel = _trajectory(n, rate_hz)
     st = FullDynamics().new_state(1.0 / rate_hz, np.zeros(6))
+    step = st.step_reference if reference else st.step
     zero = np.zeros(6)
-    st.step(pos[0], vel[0], zero)  # warm caches
-    return _per_call_us(lambda i: st.step(pos[i], vel[i], zero), n)
+    step(pos[0], vel[0], zero)  # warm caches
+    return _per_call_us(lambda i: step(pos[i], vel[i], zero), n)
+
+
+def _sim_s_per_min(repeats: int) -> float:
+    pos, vel = _trajectory(60_000, 1000.0)
+    block = FullDynamics()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        block.simulate(0.001, pos, vel, np.zeros_like(pos))
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def _rhs_us(n: int) -> float:
@@ -92,6 +108,8 @@ def run(quick: bool) -> dict[str, float]:
     """Measure; ``quick`` uses fewer repetitions (about 1 s instead of about 5 s)."""
     k = 1 if quick else 5
     out = {"full_step_us": _step_us(1000.0, 1000 * k),
+           "full_step_numpy_us": _step_us(1000.0, 500 * k, reference=True),
+           "full_sim_s_per_min": _sim_s_per_min(1 if quick else 3),
            "full_step_100hz_us": _step_us(100.0, 100 * k),
            "full_rhs_us": _rhs_us(1000 * k)}
     out.update(_fk_figures(200 * k))

@@ -16,7 +16,7 @@ from stewart_emulator.core.full_model_fit import (FIT_FREQ_HZ, PAPER_TABLE4_TB_S
 from stewart_emulator.core.model import Model
 from stewart_emulator.core.registry import EFFECTS, block_from_dict
 from stewart_emulator.core.signals import default_multisine
-from stewart_emulator.errors import ConfigError
+from stewart_emulator.errors import ConfigError, KinematicsError
 
 MODEL_YAML = Path(__file__).resolve().parents[2] / "config" / "models" / "mpi_full.yaml"
 BLOCK = FullDynamics()
@@ -119,6 +119,46 @@ def test_stepping_matches_reference_integration_at_every_rate():
                                   - ref.sol(k / rate)[:6]).max())
         assert err < 3e-5, f"{rate} Hz: pose error {err:.2e}"
         assert st.saturation_events == 0
+
+
+def _moving(n: int, rate_hz: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """A six-DOF command and its rates: ``scale`` 1 stays inside the leg limits, 3 drives the
+    legs into their velocity and acceleration limits."""
+    t = np.arange(n) / rate_hz
+    amp = scale * np.array([0.08, 0.06, 0.03, 0.05, 0.04, 0.12])
+    w = 2 * np.pi / np.array([5.0, 4.0, 2.0, 3.0, 3.5, 6.0])
+    return amp * (1 - np.cos(np.outer(t, w))), amp * w * np.sin(np.outer(t, w))
+
+
+@pytest.mark.parametrize("rate_hz,actuator_mass_kg,scale", [
+    (1000.0, 0.0, 1.0), (100.0, 0.0, 1.0), (100.0, 4.0, 1.0), (100.0, 0.0, 3.0)])
+def test_compiled_tick_is_the_numpy_tick(rate_hz, actuator_mass_kg, scale):
+    """The compiled kernel does the numpy classes' arithmetic: pose, rates and accelerations
+    agree to rounding (1e-11 of their size) tick by tick, limits counted alike; a batch run
+    is the ticks row by row."""
+    block = BLOCK.with_params(actuator_mass_kg=actuator_mass_kg)
+    pos, vel = _moving(1500, rate_hz, scale)
+    fast, ref = (block.new_state(1 / rate_hz, np.zeros(6)) for _ in range(2))
+    got, want = [], []
+    for i in range(pos.shape[0]):
+        got.append(fast.step(pos[i], vel[i], None))
+        want.append(ref.step_reference(pos[i], vel[i], None))
+    for k in range(3):
+        a, b = np.array([g[k] for g in got]), np.array([w[k] for w in want])
+        assert np.max(np.abs(a - b)) <= 1e-11 * max(1.0, np.max(np.abs(b))), k
+    assert fast.saturation_events == ref.saturation_events
+    assert (ref.saturation_events > 100) == (scale > 1)
+    batch = block.simulate(1 / rate_hz, pos, vel, np.zeros_like(pos))
+    for k in range(3):
+        assert np.array_equal(batch[k], np.array([g[k] for g in got])), k
+
+
+def test_non_finite_state_raises_and_names_the_tick():
+    st = BLOCK.new_state(0.01, np.zeros(6))
+    pos, vel = _moving(20, 100.0, 1.0)
+    vel[7, 2] = np.nan
+    with pytest.raises(KinematicsError, match="tick 7"):
+        st.run(pos, vel)
 
 
 def test_limits_hold_and_count_at_100_hz():

@@ -47,6 +47,9 @@ from scipy import linalg
 from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
 from stewart_emulator.core.dofs import DOFS, dof_index
 from stewart_emulator.core.dynamics import RigidBody
+from stewart_emulator.core.effects.full_dynamics_kernel import (DR_MAX, DT, DV_MAX, G, H, KD,
+                                                                KP, KS, M, M_ACT, N_SUB, V_MAX,
+                                                                simulate_kernel, step_kernel)
 from stewart_emulator.core.frames import euler_to_matrix_scalar
 from stewart_emulator.core.geometry import (MPI_PARAMS, ControlParams, InertialParams, Limits,
                                             PlatformParams, mpi_params)
@@ -320,8 +323,54 @@ class FullDynamicsState(BlockState):
         self.u = np.concatenate([ref0 - self.lin.ref_eq, np.zeros(6)])
         self.zdot = self.plant.rhs(self.z, ref0, np.zeros(6))
         self.saturation_events = 0
+        self._consts = _kernel_constants(self)
+        self._warm_kernel()
+
+    def _warm_kernel(self) -> None:
+        """Compile (or load from numba's disk cache) the tick kernel now, on copies of the
+        state, so that the first real tick does not pay it."""
+        z, zdot, u = self.z.copy(), self.zdot.copy(), self.u.copy()
+        r, rd = self.limiter.r.copy(), self.limiter.rd.copy()
+        pos = np.ascontiguousarray(z[:6])
+        step_kernel(pos, np.zeros(6), z, zdot, u, r, rd, *self._consts, np.empty(6),
+                    np.empty(6))
+
+    def _kernel_state(self) -> tuple[np.ndarray, ...]:
+        """The arrays the kernel updates in place (owned by this state)."""
+        for owner, name in ((self, "z"), (self, "zdot"), (self, "u"), (self.limiter, "r"),
+                            (self.limiter, "rd")):
+            a = getattr(owner, name)
+            if not (a.dtype == np.float64 and a.flags.c_contiguous and a.flags.owndata):
+                setattr(owner, name, np.array(a, dtype=np.float64))  # never a caller's view
+        return self.z, self.zdot, self.u, self.limiter.r, self.limiter.rd
 
     def step(self, pos, vel, acc):
+        """One tick, compiled (:mod:`~stewart_emulator.core.effects.full_dynamics_kernel`;
+        the same arithmetic as :meth:`step_reference`)."""
+        out_vel, out_acc = np.empty(6), np.empty(6)
+        got = step_kernel(np.ascontiguousarray(pos, dtype=np.float64),
+                          np.ascontiguousarray(vel, dtype=np.float64), *self._kernel_state(),
+                          *self._consts, out_vel, out_acc)
+        if got < 0:
+            raise KinematicsError("full_dynamics: the platform state became non-finite")
+        self.saturation_events += got
+        return self.z[:6].copy(), out_vel, out_acc
+
+    def run(self, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Ticks over the rows of ``pos``, ``vel`` (n, 6) in one compiled loop: position,
+        velocity and acceleration (n, 6) each, as :meth:`step` row by row."""
+        pos = np.ascontiguousarray(pos, dtype=np.float64)
+        vel = np.ascontiguousarray(vel, dtype=np.float64)
+        out = [np.empty_like(pos) for _ in range(3)]
+        got = simulate_kernel(pos, vel, *self._kernel_state(), *self._consts, *out)
+        if got < 0:
+            raise KinematicsError("full_dynamics: the platform state became non-finite at "
+                                  f"tick {-1 - got}")
+        self.saturation_events += got
+        return out[0], out[1], out[2]
+
+    def step_reference(self, pos, vel, acc):
+        """One tick in numpy: the reference the compiled :meth:`step` is tested against."""
         l_cmd, ld_cmd = self.plant.command(pos, vel)
         ref, ref_rate, active = self.limiter.apply(l_cmd, ld_cmd)
         self.saturation_events += active
@@ -362,6 +411,25 @@ class FullDynamicsState(BlockState):
             self.z, self.zdot = other.z.copy(), other.zdot.copy()
             self.limiter.r, self.limiter.rd = other.limiter.r.copy(), other.limiter.rd.copy()
             self.u = np.concatenate([other.limiter.r - self.lin.ref_eq, other.limiter.rd])
+
+
+def _kernel_constants(st: FullDynamicsState) -> tuple[np.ndarray, ...]:
+    """The kernel's constant arguments (after the state's) for one state."""
+    plant, lim, d, lin = st.plant, st.limiter, st.disc, st.lin
+    cst = np.zeros(12)
+    cst[KP], cst[KD], cst[KS], cst[M], cst[G] = plant.kp, plant.kd, plant.ks, plant.m, plant.g
+    cst[M_ACT], cst[DR_MAX], cst[V_MAX], cst[DV_MAX] = plant.m_act, lim.dr_max, lim.v_max, \
+        lim.dv_max
+    cst[DT], cst[H], cst[N_SUB] = st.dt_s, d.h_s, st.n_sub
+    kin, body = plant.kin, plant.body
+
+    def c(a) -> np.ndarray:
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    return (c(kin.ugp0), c(kin.cabin), c(kin.base), c(body.r), c(body.i_ugp), c(body.m_body),
+            c(body.m_body_inv), c(np.broadcast_to(lim.l_min, (6,))),
+            c(np.broadcast_to(lim.l_max, (6,))), c(lin.z_eq), c(lin.ref_eq), c(d.phi), c(d.g1),
+            c(d.g2), c(d.psi), cst)
 
 
 _D = MPI_PARAMS
@@ -445,6 +513,10 @@ class FullDynamics(Block):
         if not dt_s > 0:
             raise ConfigError(f"full_dynamics needs a positive step, got {dt_s}")
         return FullDynamicsState(self, float(dt_s), np.asarray(pos0, dtype=float))
+
+    def simulate(self, dt_s, pos, vel, acc):
+        """Batch response in one compiled loop (:meth:`FullDynamicsState.run`)."""
+        return self.new_state(dt_s, pos[0].copy()).run(pos, vel)
 
 
 @lru_cache(maxsize=4096)
