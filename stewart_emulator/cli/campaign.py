@@ -127,6 +127,11 @@ LOCAL_CONFIG = {"distributed.worker.multiprocessing-method": "forkserver",
                 "distributed.worker.profile.enabled": False}
 
 
+#: A worker's environment when Dask's configuration is not loaded yet (its defaults): one
+#: thread per BLAS, as one task thread per worker.
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
 def start_fork_server() -> None:
     """Start (once per process) the fork server the local workers are forked from, with
     :data:`WORKER_MODULES` preloaded and the environment Dask gives a worker (one BLAS thread
@@ -140,8 +145,13 @@ def start_fork_server() -> None:
     import dask.config
 
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_MODULES))
-    env = {k: str(v) for k, v in
-           (dask.config.get("distributed.nanny.pre-spawn-environ", None) or {}).items()}
+    # Dask's own settings are registered only when ``distributed`` is imported, which this
+    # process has not done yet: without the defaults here the server's numpy and scipy each
+    # started an OpenBLAS thread that spun beside every worker (4 CPU-s of 18 in a 12-day
+    # campaign on one worker, taken from the other worker on two).
+    env = dict(WORKER_ENV)
+    env.update({k: str(v) for k, v in
+                (dask.config.get("distributed.nanny.pre-spawn-environ", None) or {}).items()})
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:
