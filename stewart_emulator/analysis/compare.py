@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-from scipy import stats
 
 from stewart_emulator.analysis.measurement import (  # noqa: F401  (re-exported)
     LINE_SPAN_DB, POSE_FIELDS, Channel, Measurement, Run, channel_value, harmonic_freqs,
@@ -56,6 +55,7 @@ from stewart_emulator.analysis.measurement import (  # noqa: F401  (re-exported)
     simulate_states, window)
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.core.model import Model
+from stewart_emulator.core.quantiles import f_ppf, norm_ppf, t_ppf
 
 #: Relative modelling floor of the ``error``'s weights (dimensionless; not a statistic).
 FLOOR = 0.005
@@ -77,7 +77,7 @@ def band_factor(sigma_dof: float, confidence: float = CONFIDENCE) -> float:
     """
     if not math.isfinite(sigma_dof) or sigma_dof > 1e6:
         return math.sqrt(-math.log(1.0 - confidence))
-    return math.sqrt(float(stats.f.ppf(confidence, 2, max(sigma_dof, 1.0))))
+    return math.sqrt(float(f_ppf(confidence, 2, max(sigma_dof, 1.0))))
 
 
 def chi2_weight(sigma_dof: float) -> float:
@@ -246,8 +246,8 @@ def component_factor(sigma_dof: float, confidence: float = CONFIDENCE) -> float:
     it) in units of that component's standard error ``sigma / sqrt(2)``: Student t with
     ``sigma_dof`` degrees of freedom (1.96 when sigma is known)."""
     if not math.isfinite(sigma_dof) or sigma_dof > 1e6:
-        return float(stats.norm.ppf(0.5 + confidence / 2))
-    return float(stats.t.ppf(0.5 + confidence / 2, max(sigma_dof, 1.0)))
+        return float(norm_ppf(0.5 + confidence / 2))
+    return float(t_ppf(0.5 + confidence / 2, max(sigma_dof, 1.0)))
 
 
 def _line_residuals(ch: Channel, p: np.ndarray) -> tuple[LineResidual, ...]:

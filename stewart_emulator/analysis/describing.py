@@ -71,7 +71,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from stewart_emulator.analysis.domains import (  # noqa: F401  (re-exported: the public API)
     DOMAINS, dof_signal, domain_order, imu_euler_rates_rad_s, imu_linear_accel_m_s2,
@@ -81,6 +80,7 @@ from stewart_emulator.analysis.excitation import (  # noqa: F401  (re-exported)
     design_variance_factor, find_period, line_coefficients)
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.core.dofs import dof_index
+from stewart_emulator.core.quantiles import chi2_ppf, norm_ppf, t_ppf
 from stewart_emulator.errors import AnalysisError
 
 #: Highest harmonic of the top line included in the noise-ratio band.
@@ -93,8 +93,8 @@ FLOOR_NEIGHBOURS = 4
 
 
 def _quantile(confidence: float, dof: float) -> float:
-    return float(stats.t.ppf(0.5 + confidence / 2, dof)) if math.isfinite(dof) else float(
-        stats.norm.ppf(0.5 + confidence / 2))
+    return float(t_ppf(0.5 + confidence / 2, dof)) if math.isfinite(dof) else float(
+        norm_ppf(0.5 + confidence / 2))
 
 
 @dataclass(frozen=True)
@@ -219,7 +219,7 @@ def _leading_transient(cu: np.ndarray, cy: np.ndarray, floor: np.ndarray) -> boo
     ref = y[1:].mean(axis=0)
     var = np.maximum(floor, 1e-18 * np.abs(ref) ** 2 + 1e-300) * (1.0 + 1.0 / (p - 1))
     stat = float(np.sum(2.0 * np.abs(y[0] - ref) ** 2 / var))
-    return stat > float(stats.chi2.ppf(0.999, 2 * m))
+    return stat > float(chi2_ppf(0.999, 2 * m))
 
 
 def _keep_below(exc: Excitation, max_freq_hz: float) -> Excitation:

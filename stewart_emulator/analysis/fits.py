@@ -35,10 +35,10 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy import stats
 
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.core import lsq
+from stewart_emulator.core.quantiles import norm_ppf
 from stewart_emulator.errors import AnalysisError
 
 #: Relative standard error below which no line is trusted (noise-free simulations).
@@ -84,7 +84,7 @@ def line_sigmas(df: DescribingFunction) -> tuple[np.ndarray, np.ndarray]:
         sg = np.asarray(df.gain_se) / gain
         sp = np.radians(np.asarray(df.phase_se_deg))
     else:
-        q = float(stats.norm.ppf(0.975))
+        q = float(norm_ppf(0.975))
         sg = (df.gain_ci95[:, 1] - df.gain_ci95[:, 0]) / (2 * q) / gain
         sp = np.radians(df.phase_ci95_deg[:, 1] - df.phase_ci95_deg[:, 0]) / (2 * q)
     if df.response_se_floor is not None:

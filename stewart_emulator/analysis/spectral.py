@@ -50,12 +50,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from scipy import stats
 from scipy.interpolate import make_interp_spline
 
 from stewart_emulator.analysis.describing import Excitation, domain_order
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.core.dofs import dof_index
+from stewart_emulator.core.quantiles import f_sf, t_ppf
 from stewart_emulator.errors import AnalysisError
 
 #: Estimators of the measurement: ``auto`` (lines when the input is periodic, else fir).
@@ -387,7 +387,7 @@ def cross_p_value(est: FirEstimate) -> float:
     num, den = np.abs(est.response) ** 2, est.sigma ** 2
     z = np.divide(num, den, out=np.where(num > 0, np.inf, 0.0), where=den > 0)
     stat = float(np.mean(z))
-    return float(stats.f.sf(stat, 2 * m, max(est.sigma_dof, 1.0)))
+    return float(f_sf(stat, 2 * m, max(est.sigma_dof, 1.0)))
 
 
 def channel_value(run, ch, outputs: dict) -> np.ndarray:
@@ -406,7 +406,7 @@ def to_describing_function(dof: str, est: FirEstimate, plan: FirPlan, domain: st
                            input_domain: str = "position") -> DescribingFunction:
     """A :class:`DescribingFunction` of an estimate (position over position)."""
     f, h = est.freq_hz, est.response
-    q = float(stats.t.ppf(0.5 + confidence / 2, est.sigma_dof))
+    q = float(t_ppf(0.5 + confidence / 2, est.sigma_dof))
     se = est.sigma / math.sqrt(2.0)  # along and across H alike
     gain = np.abs(h)
     gain_ci = np.stack([np.maximum(gain - q * se, 0.0), gain + q * se], axis=1)

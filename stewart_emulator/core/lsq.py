@@ -14,7 +14,9 @@ from dataclasses import dataclass
 from typing import Callable, Iterable
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize
+
+from stewart_emulator.core.quantiles import norm_ppf, t_ppf
 
 Residual = Callable[[np.ndarray], np.ndarray]
 
@@ -58,8 +60,8 @@ class LsqResult:
     def half_widths(self, confidence: float = 0.95, student: bool = False) -> np.ndarray:
         """Half widths of the ``confidence`` intervals of ``z`` (normal quantile, or
         Student's t with the fit's degrees of freedom)."""
-        q = (float(stats.t.ppf(0.5 + confidence / 2, self.dof)) if student
-             else float(stats.norm.ppf(0.5 + confidence / 2)))
+        q = (float(t_ppf(0.5 + confidence / 2, self.dof)) if student
+             else float(norm_ppf(0.5 + confidence / 2)))
         d = np.diag(self.covariance())
         return np.where(np.isfinite(d), q * np.sqrt(np.maximum(d, 0.0)), np.inf)
 

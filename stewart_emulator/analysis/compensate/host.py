@@ -11,13 +11,14 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize
 
 from stewart_emulator.analysis.compare import (
     FLOOR, Measurement, make_run, measure, weighted_residuals)
 from stewart_emulator.core.dofs import DOFS
 from stewart_emulator.core.imu import PROFILES
 from stewart_emulator.core.model import Model
+from stewart_emulator.core.quantiles import f_sf, t_ppf
 from stewart_emulator.core.series import TimeSeries
 from stewart_emulator.errors import AnalysisError, ConfigError
 
@@ -340,7 +341,7 @@ def _f_test(chi2_small: float, chi2_big: float, dk: int, dof_big: int) -> float:
     if chi2_big <= 0:
         return 0.0 if chi2_small > 0 else 1.0
     fstat = max((chi2_small - chi2_big) / dk, 0.0) / (chi2_big / dof_big)
-    return float(stats.f.sf(fstat, dk, dof_big))
+    return float(f_sf(fstat, dk, dof_big))
 
 
 def _host_fit(meas, sens, st: _Structure, fit, n_res: int, host_lines, tests) -> HostFit:
@@ -350,7 +351,7 @@ def _host_fit(meas, sens, st: _Structure, fit, n_res: int, host_lines, tests) ->
     jtj = fit.jac.T @ fit.jac
     cov = np.linalg.pinv(jtj) * max(1.0, chi2_red)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    q = float(stats.t.ppf(0.975, dof_res))
+    q = float(t_ppf(0.975, dof_res))
     tau, g, modes = st.unpack(fit.x)
     i = 1 + int(st.gain)
     mode_objs = []

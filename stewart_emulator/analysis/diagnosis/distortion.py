@@ -11,11 +11,11 @@ import math
 from typing import Sequence
 
 import numpy as np
-from scipy import stats
 
 from stewart_emulator.analysis.compare import FLOOR
 from stewart_emulator.analysis.diagnosis.problem import Problem
 from stewart_emulator.analysis.measurement import window
+from stewart_emulator.core.quantiles import f_sf
 
 #: Pooled harmonic-line F-test p-value below which distortion counts as detected.
 P_DISTORTION = 1e-4
@@ -41,7 +41,7 @@ def nonlinearity(problem: Problem) -> dict:
         var = float(np.mean(ch.sigma ** 2)) + (0.1 * FLOOR * float(ch.ref[0])) ** 2
         stat = float(np.mean(np.abs(ch.measured - base) ** 2)) / max(var, 1e-300)
         nu = m * ch.sigma_dof if math.isfinite(ch.sigma_dof) else 1e6
-        p_values.append(float(stats.f.sf(stat, 2 * m, max(nu, 1.0))))
+        p_values.append(float(f_sf(stat, 2 * m, max(nu, 1.0))))
         ratios.append(float(np.sqrt(np.mean(np.abs(ch.measured) ** 2)) / ch.ref[0]))
     p_harm = min(1.0, min(p_values) * len(p_values)) if p_values else 1.0
     ratio = float(np.mean(ratios)) if ratios else 0.0
@@ -95,7 +95,7 @@ def intermodulation_p_value(problem: Problem) -> float:
     var = float(np.mean(np.sum(np.abs(cb - cb.mean(axis=0)) ** 2, axis=0) / (n - 1)))
     stat = float(np.mean(np.abs(cb.mean(axis=0)) ** 2)) / max(var / n, 1e-300)
     mdof = 2 * bins.size
-    return float(stats.f.sf(stat, mdof, mdof * (n - 1)))
+    return float(f_sf(stat, mdof, mdof * (n - 1)))
 
 
 def _amplitude_dependence(problem: Problem) -> dict:

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy import stats
 
 from stewart_emulator.analysis.compare import FLOOR, misfit
 from stewart_emulator.analysis.diagnosis.candidates import (CANDIDATE_FACTORIES,
@@ -40,6 +39,7 @@ from stewart_emulator.analysis.diagnosis.distortion import (  # noqa: F401  (re-
 from stewart_emulator.analysis.diagnosis.problem import Problem
 from stewart_emulator.analysis.measurement import Measurement
 from stewart_emulator.core.model import Model
+from stewart_emulator.core.quantiles import chi2_ppf
 
 #: Reduced chi-square (line errors plus the modelling floor) up to which a model counts as
 #: explaining the measurement.
@@ -506,7 +506,7 @@ def fits_within_noise(chi2: float, n: int, p: float = P_SIGNIFICANT) -> bool:
     periods or more, finite degrees of freedom on every channel); then a model that passes is
     not extended (the candidates' F-tests would only chase the noise and
     the previous round's rounding)."""
-    return bool(chi2 <= float(stats.chi2.ppf(1.0 - p, max(n, 1))))
+    return bool(chi2 <= float(chi2_ppf(1.0 - p, max(n, 1))))
 
 
 def _beyond_the_band(fits: Sequence[CandidateFit], verdict: CandidateFit | None,

@@ -22,13 +22,14 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize
 
 from stewart_emulator.analysis.compare import misfit, weighted_residuals
 from stewart_emulator.analysis.diagnosis.candidates import Candidate, Param
 from stewart_emulator.analysis.diagnosis.problem import Problem
 from stewart_emulator.core import lsq
 from stewart_emulator.core.blocks import ParamSpec
+from stewart_emulator.core.quantiles import f_sf
 
 #: F-test p-value below which a candidate beats the measurement's uncertainty.
 P_SIGNIFICANT = 1e-3
@@ -254,4 +255,4 @@ def f_test(chi2_simple: float, chi2_rich: float, k_extra: int, n: int,
     dof = max(n - k_rich, 1)
     drop = max(chi2_simple - chi2_rich, 0.0)
     f_stat = (drop / max(k_extra, 1)) / max(chi2_rich / dof, 1e-300)
-    return float(stats.f.sf(f_stat, max(k_extra, 1), dof))
+    return float(f_sf(f_stat, max(k_extra, 1), dof))
