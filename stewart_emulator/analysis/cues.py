@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
-from scipy.signal import csd, welch
 
 from stewart_emulator.core.cueing import Washout, WashoutConfig
 from stewart_emulator.core.dofs import DOFS
@@ -267,6 +266,8 @@ def spectrum(x: np.ndarray, y: np.ndarray, fs_hz: float, excited: bool) -> Spect
     """Cabin ``y`` over vehicle ``x``: Welch (Hann, half overlap, linear detrend)."""
     nper = min(_nperseg(x.size), x.size)
     kw = {"fs": fs_hz, "nperseg": nper, "detrend": "linear"}
+    from scipy.signal import csd, welch  # here: scipy.signal costs about a second to import
+
     f, pxx = welch(x, **kw)
     _, pyy = welch(y, **kw)
     _, pxy = csd(x, y, **kw)  # conj(X) Y: the cabin over the vehicle

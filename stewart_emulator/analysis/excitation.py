@@ -23,9 +23,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import signal as sps
 
 from stewart_emulator.analysis.domains import domain_order
+from stewart_emulator.core.filters import detrend, find_peaks
 from stewart_emulator.errors import AnalysisError
 
 #: Lines are searched up to this multiple of the highest strong peak of the input spectrum.
@@ -99,14 +99,14 @@ def _uniform(t: np.ndarray, x: np.ndarray,
 def _spectral_peaks(x: np.ndarray, dt: float, n_deriv: int) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies (Hz) and powers of the clear peaks of ``x`` (weighted to acceleration)."""
     n = x.shape[0]
-    xw = sps.detrend(x) * np.hanning(n)
+    xw = detrend(x) * np.hanning(n)
     spec = np.abs(np.fft.rfft(xw)) ** 2
     f = np.fft.rfftfreq(n, dt)
     spec = spec * (2 * np.pi * np.maximum(f, f[1])) ** (2 * (2 - n_deriv))
     spec[0] = 0.0
     floor = float(np.median(spec[1:]))
     thr = max(floor * 1e2, spec.max() * 1e-5)
-    idx, _ = sps.find_peaks(spec, height=thr)
+    idx = find_peaks(spec, height=thr)
     # A Hann sidelobe sits >= 31 dB under its main lobe within a few bins: drop such peaks.
     keep = [i for i in idx
             if spec[i] * 10 ** 2.5 >= spec[max(i - 8, 0):i + 9].max()]

@@ -24,9 +24,10 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import linalg
 
 from stewart_emulator.core.dofs import DOFS, dof_indices
+from stewart_emulator.core.filters import lfilter, ss2tf
 from stewart_emulator.errors import ConfigError
 
 
@@ -397,8 +398,8 @@ class LinearBlock(Block):
         rows = ((c, d), (c @ a, float(c @ b)), (c @ a @ a, float(c @ a @ b)))
         out = []
         for row, direct in rows:
-            num, den = signal.ss2tf(phi, bt, row[None, :], np.array([[row @ g2h + direct]]))
-            out.append(signal.lfilter(num[0], den, du, axis=0))
+            num, den = ss2tf(phi, bt, row, float(row @ g2h + direct))
+            out.append(lfilter(num, den, du))
         y, v, acc_out = out
         y = y + self.dc_gain() * pos[0]
         v = v + d * vel

@@ -45,7 +45,6 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 from scipy.linalg import block_diag, expm
-from scipy.signal import tf2ss
 
 from stewart_emulator.core.dofs import DOFS
 from stewart_emulator.core.frames import GRAVITY_M_S2
@@ -369,6 +368,8 @@ class Washout:
         tfs = ([cfg.translation[a].tf() for a in TRANSLATION_AXES]
                + [cfg.tilt[a].tf() for a in TILT_AXES]
                + [cfg.rotation[a].tf() for a in ROTATION_AXES])
+        from scipy.signal import tf2ss  # here: scipy.signal costs about a second to import
+
         blocks = [tf2ss(num, den) for num, den in tfs]
         a = block_diag(*[blk[0] for blk in blocks])
         b = block_diag(*[blk[1] for blk in blocks])
