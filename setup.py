@@ -62,7 +62,7 @@ setup(
             "flight_node = stewart_emulator.ros.flight_node:main",
             # the interface's name for it (INTERFACE.md, "Being added"): the same node
             "jsbsim_node = stewart_emulator.ros.flight_node:main",
-            "stewart-emulator = stewart_emulator.cli.main:main",
+            "stewart-emulator = stewart_emulator.cli.main:entry",
         ],
     },
 )

@@ -23,20 +23,39 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from stewart_emulator.analysis.criterion import Criterion, CriterionResult  # noqa: E402
-from stewart_emulator.analysis.criterion_plot import plot_nichols  # noqa: E402,F401
-from stewart_emulator.analysis.describing import (  # noqa: E402
+from stewart_emulator.analysis.criterion import Criterion, CriterionResult
+from stewart_emulator.analysis.describing import (
     describing_function_to_json, domain_order, estimate_describing_function)
-from stewart_emulator.analysis.fits import (  # noqa: E402
+from stewart_emulator.analysis.fits import (
     fit_delay_given_fb, fit_fb_and_delay, fit_first_order_delay)
-from stewart_emulator.analysis.types import DescribingFunction  # noqa: E402
-from stewart_emulator.core.dofs import position_unit  # noqa: E402
+from stewart_emulator.analysis.types import DescribingFunction
+from stewart_emulator.core.dofs import position_unit
+
+
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend, imported on the first figure: an analysis
+    that draws nothing (a campaign's per-recording work, ``--json`` only) does not pay its
+    0.3 s import."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def __getattr__(name: str):
+    """``plt`` and ``plot_nichols`` (:mod:`~stewart_emulator.analysis.criterion_plot`),
+    re-exported as before, imported on first use."""
+    if name == "plt":
+        return pyplot()
+    if name == "plot_nichols":
+        from stewart_emulator.analysis.criterion_plot import plot_nichols
+
+        return plot_nichols
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 DOMAIN_UNIT = {0: "", 1: "/s", 2: "/s²"}
 
@@ -90,6 +109,8 @@ class AnalysisResult:
         """Nichols plot over the criterion regions (needs a criterion result)."""
         if self.criterion is None:
             raise ValueError("this result was computed without a criterion")
+        from stewart_emulator.analysis.criterion_plot import plot_nichols
+
         return plot_nichols([self.criterion], ax=ax, title=self.title).figure
 
     def plot_time(self, fig=None, n_periods: int = 2):
@@ -201,7 +222,7 @@ def _domain_label(df: DescribingFunction) -> str:
 def plot_bode(dfs: Sequence[DescribingFunction], overlays: Sequence[Overlay] = (), fig=None,
               title: str = "", labels: Sequence[str] | None = None):
     """Gain (dB) and phase (deg) against frequency (Hz) with 95% interval bars."""
-    fig = fig or plt.figure(figsize=(8, 6.5))
+    fig = fig or pyplot().figure(figsize=(8, 6.5))
     ax_g, ax_p = fig.subplots(2, 1, sharex=True)
     for i, df in enumerate(dfs):
         lab = labels[i] if labels else f"measured {df.dof}"
@@ -260,7 +281,7 @@ def reconstruct(df: DescribingFunction, t_s: np.ndarray, coef: np.ndarray) -> np
 def plot_time(res: AnalysisResult, fig=None, n_periods: int = 2):
     """Output samples against the input's lines and the delay fit's prediction."""
     df = res.df
-    fig = fig or plt.figure(figsize=(9, 4))
+    fig = fig or pyplot().figure(figsize=(9, 4))
     ax = fig.add_subplot(1, 1, 1)
     t0 = float(df.extra.get("t0_s", 0.0))
     t1 = t0 + n_periods * df.period_s
@@ -302,7 +323,7 @@ def _png(fig) -> bytes:
         return bytes(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=PNG_DPI)
-    plt.close(fig)
+    pyplot().close(fig)
     return buf.getvalue()
 
 

@@ -6,7 +6,7 @@ of the way): 40 recordings (8 with ``quick``) and 12 (a small campaign: the fixe
 weighs most there).  Each run is the whole command as a user runs it -- a fresh
 ``python -m stewart_emulator.cli.main campaign ... --no-cache`` process: its start, the
 workers' start, every recording analysed and diagnosed, table and report; the two settings
-are measured in the same run in the order 2, 1, 1, 2 workers, each keeping its best.
+are measured in the same run in the order 2, 1, 1, 2, 2, 1 workers, each keeping its best.
 
 Keys (``campaign_`` the 40-recording campaign, ``campaign12_`` the 12-recording one):
 
@@ -18,7 +18,7 @@ Keys (``campaign_`` the 40-recording campaign, ``campaign12_`` the 12-recording 
   and the report;
 * ``..._work_cpu_s_2_workers``, ``..._work_cpu_s_1_worker``: the workers' CPU time analysing
   (all workers; equal work, so a gap is the machine's: the load, the cache);
-* ``..._results_identical``: 1 when all four runs gave the same table;
+* ``..._results_identical``: 1 when all six runs gave the same table;
 * ``campaign_load1_2_workers``, ``campaign_load1_1_worker`` (and ``campaign12_``): the
   machine's 1-minute load average after each setting's runs (the larger; the shared machine's
   context);
@@ -43,6 +43,10 @@ GENERATOR = REPO / "test" / "campaign_cases" / "generate.py"
 #: The campaigns: prefix -> (recordings, creep day, mode day); ``quick`` shortens the first.
 CASES = {"campaign": (40, 20, 30), "campaign12": (12, 6, 9)}
 QUICK = {"campaign": (8, 4, 6)}
+#: The settings' order: mirrored, three runs each.  The machine's speed drifts by a quarter
+#: within minutes (the same work took 11.5 and 15.0 CPU-s on one worker in two benches), so
+#: each setting keeps its best of three, taken across the same stretch of time.
+ORDER = (2, 1, 1, 2, 2, 1)
 
 
 def _generator():
@@ -79,7 +83,7 @@ def _case(gen, tmp: Path, prefix: str, n: int, creep: int, mode: int) -> dict[st
     gen.generate(site, gen.schedule(n, creep_day=creep, mode_day=mode))
     runs: dict[int, list[tuple[float, dict]]] = {1: [], 2: []}
     loads: dict[int, list[float]] = {1: [], 2: []}
-    for k, workers in enumerate((2, 1, 1, 2)):
+    for k, workers in enumerate(ORDER):
         runs[workers].append(_run(site, tmp / prefix / f"run{k}_{workers}", workers))
         loads[workers].append(os.getloadavg()[0])
     tables = [pd.read_parquet(p / "campaign.parquet").drop(columns="path")
@@ -104,8 +108,8 @@ def run(quick: bool = False) -> dict[str, float]:
     """Wall time, fixed cost and speedup of the campaign on 2 workers against 1, for 40 (8
     with ``quick``) and 12 recordings, measured in the same run.
 
-    Each setting is run in the order 2, 1, 1, 2 and keeps its best time: on a shared machine
-    whose load drifts, the mirrored order gives both the same share of it.
+    Each setting is run in the order :data:`ORDER` and keeps its best time: on a shared
+    machine whose load drifts, the mirrored order gives both the same share of it.
     """
     gen = _generator()
     out: dict[str, float] = {}

@@ -98,6 +98,17 @@ def process_recording(recording: str, model_doc: dict, options: dict, content_ha
     return res.to_json()
 
 
+def warm_for_outputs() -> None:
+    """Import what the table and the report need (pandas, matplotlib): queued behind every
+    recording, so a worker runs it when the recordings are all taken -- in the time it would
+    wait for the last one -- and draws at once after."""
+    import pandas  # noqa: F401  (imported for the table's writer)
+
+    from stewart_emulator.analysis.report import pyplot
+
+    pyplot()
+
+
 def _timed(recording: str, *args) -> dict:
     """:func:`process_recording` with how long it took (``_busy_s``, wall; ``_cpu_s``, this
     process's CPU) and where (``_worker``), for the command's timing; they are taken off
@@ -109,9 +120,10 @@ def _timed(recording: str, *args) -> dict:
     return doc
 
 
-#: What a worker imports to analyse a recording and to draw the report (matplotlib, through
-#: ``analysis.report``): imported once, into the fork server the local workers are forked
-#: from.  Not pandas: the one worker that writes the table imports it, while the others draw.
+#: What a worker imports to analyse a recording: imported once, into the fork server the
+#: local workers are forked from.  Not matplotlib nor pandas, which only the report and the
+#: table need (0.3 s and 0.25 s on the start's critical path): a worker imports them in
+#: :func:`warm_for_outputs` when it has no recording left to take.
 WORKER_MODULES = ("distributed", "stewart_emulator.cli.campaign",
                   "stewart_emulator.analysis.campaign", "stewart_emulator.analysis.campaign_report",
                   "stewart_emulator.analysis.report", "stewart_emulator.analysis.diagnosis",
@@ -162,6 +174,31 @@ def start_fork_server() -> None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def stop_fork_server() -> None:
+    """Stop the fork server now, if it runs (it holds no state: its workers are closed).
+
+    Left to itself it exits with this process, after its interpreter's teardown with every
+    preloaded module -- about 0.8 s during which it still holds this command's stdout and
+    stderr, so that whatever reads them (a pipe, a CI log, ``| tee``) waited that much longer
+    than the command.  SIGTERM ends it without the teardown; a later campaign in the same
+    process starts a new one."""
+    import signal
+    from multiprocessing import forkserver
+
+    server = forkserver._forkserver
+    pid = getattr(server, "_forkserver_pid", None)
+    if pid is None or not hasattr(server, "_stop"):
+        return
+    try:
+        os.kill(pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pass
+    try:
+        server._stop()  # closes its pipe, reaps it, forgets it (CPython's own reset)
+    except (ChildProcessError, OSError):
+        pass
 
 
 def _identify(recording: str) -> tuple[str, int | None, str]:
@@ -229,6 +266,9 @@ class _Dask:
             fut = self.client.submit(_timed, *args, pure=False, priority=len(jobs) - k,
                                      key=f"recording-{i}-{os.getpid()}-{time.time_ns()}")
             futures[fut] = (i, args)
+        for k in range(self.n_workers()):  # behind the recordings (priority below them all)
+            self.client.submit(warm_for_outputs, pure=False, priority=-1,
+                               key=f"warm-{k}-{os.getpid()}-{time.time_ns()}")
         for fut in as_completed(list(futures)):
             i, args = futures[fut]
             try:
@@ -239,6 +279,10 @@ class _Dask:
                              f"{type(err).__name__}: {err}", args[3], args[4]).to_json()
                 doc["_transient"] = True
             on_done(i, doc)
+
+    def n_workers(self) -> int:
+        """Workers the cluster has now (at least one)."""
+        return max(1, len(self.client.scheduler_info().get("workers", {})))
 
     @property
     def local(self) -> bool:
@@ -447,6 +491,8 @@ def run(args: argparse.Namespace) -> int:
         return _run(args, out, workers, pool, t0)
     finally:
         pool.close()
+        if pool.started and args.scheduler is None:
+            stop_fork_server()
 
 
 def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: float) -> int:

@@ -57,6 +57,8 @@ def test_campaign_on_two_workers_flags_the_day_and_matches_the_serial_run(checks
     assert main(_cli(d, broken, out)) == 0
     err = capsys.readouterr().err
     assert "on 2 local worker(s)" in err
+    from multiprocessing import forkserver
+    assert forkserver._forkserver._forkserver_pid is None  # stopped with the command
 
     table = pd.read_parquet(out / "campaign.parquet")
     csv = pd.read_csv(out / "campaign.csv")
@@ -216,3 +218,27 @@ def test_the_newest_recordings_go_first_and_timing_stays_out_of_the_rows(checks,
     assert len(cached) == N_DAYS
     assert not any(k.startswith("_") for doc in cached for k in doc)
     assert not any(k.startswith("_") for r in rows for k in r.to_json())
+
+
+def test_the_fork_server_stops_at_once_and_starts_again():
+    """The command stops the fork server it started (its own teardown held the command's
+    stdout and stderr for about 0.8 s after the command ended); a later campaign in the same
+    process gets a new one, with one BLAS thread for its workers."""
+    import os
+    from multiprocessing import forkserver
+
+    from stewart_emulator.cli.campaign import start_fork_server, stop_fork_server
+
+    server = forkserver._forkserver
+    start_fork_server()
+    pid = server._forkserver_pid
+    assert pid is not None and os.path.exists(f"/proc/{pid}")
+    stop_fork_server()
+    assert server._forkserver_pid is None and not os.path.exists(f"/proc/{pid}")
+    stop_fork_server()  # nothing running: nothing to do
+    start_fork_server()
+    again = server._forkserver_pid
+    assert again not in (None, pid)
+    env = open(f"/proc/{again}/environ", "rb").read().split(b"\0")
+    assert b"OPENBLAS_NUM_THREADS=1" in env
+    stop_fork_server()

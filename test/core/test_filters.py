@@ -64,12 +64,15 @@ def test_find_peaks_is_scipys_with_flat_peaks():
     assert filters.find_peaks(np.array([1.0, 2.0]), 0.0).size == 0
 
 
-def test_the_simulation_and_the_analysis_do_not_import_scipy_signal_or_stats():
-    """Each costs about a second to import: every command and campaign worker paid it."""
+def test_the_simulation_and_the_analysis_do_not_import_scipy_signal_stats_or_pyplot():
+    """scipy.signal and scipy.stats cost about a second to import, pyplot 0.3 s: every command
+    and campaign worker paid them before its first line of work (pyplot: on the first
+    figure)."""
     code = ("import sys; import stewart_emulator.analysis.diagnosis, "
             "stewart_emulator.analysis.spectral, stewart_emulator.analysis.report, "
             "stewart_emulator.cli.compare, stewart_emulator.core.model; "
-            "print(sorted(m for m in ('scipy.signal', 'scipy.stats') if m in sys.modules))")
+            "print(sorted(m for m in ('scipy.signal', 'scipy.stats', 'matplotlib.pyplot') "
+            "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "[]"
