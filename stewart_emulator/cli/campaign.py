@@ -139,9 +139,11 @@ LOCAL_CONFIG = {"distributed.worker.multiprocessing-method": "forkserver",
                 "distributed.worker.profile.enabled": False}
 
 
-#: A worker's environment when Dask's configuration is not loaded yet (its defaults): one
-#: thread per BLAS, as one task thread per worker.
-WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+#: A worker's environment when Dask's configuration is not loaded yet: its defaults
+#: (``distributed.nanny.pre-spawn-environ``): one thread per BLAS, as one task thread per
+#: worker, and glibc's trim threshold.
+WORKER_ENV = {"MALLOC_TRIM_THRESHOLD_": "65536", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "OPENBLAS_NUM_THREADS": "1"}
 
 
 def start_fork_server() -> None:
@@ -154,16 +156,18 @@ def start_fork_server() -> None:
     import multiprocessing
     from multiprocessing import forkserver
 
-    import dask.config
-
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_MODULES))
     # Dask's own settings are registered only when ``distributed`` is imported, which this
-    # process has not done yet: without the defaults here the server's numpy and scipy each
-    # started an OpenBLAS thread that spun beside every worker (4 CPU-s of 18 in a 12-day
-    # campaign on one worker, taken from the other worker on two).
+    # process has not done yet (nor ``dask.config``: 0.17 s before the server could start):
+    # without the defaults here the server's numpy and scipy each started an OpenBLAS thread
+    # that spun beside every worker (4 CPU-s of 18 in a 12-day campaign on one worker, taken
+    # from the other worker on two).  A configuration loaded already (a user's) has its say.
     env = dict(WORKER_ENV)
-    env.update({k: str(v) for k, v in
-                (dask.config.get("distributed.nanny.pre-spawn-environ", None) or {}).items()})
+    if "distributed" in sys.modules:
+        import dask.config
+
+        env.update({k: str(v) for k, v in (dask.config.get(
+            "distributed.nanny.pre-spawn-environ", None) or {}).items()})
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:

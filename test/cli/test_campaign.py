@@ -242,3 +242,15 @@ def test_the_fork_server_stops_at_once_and_starts_again():
     env = open(f"/proc/{again}/environ", "rb").read().split(b"\0")
     assert b"OPENBLAS_NUM_THREADS=1" in env
     stop_fork_server()
+
+
+def test_the_worker_environment_is_dasks_default():
+    """The fork server starts before Dask's configuration is loaded, with a copy of its
+    worker environment: the copy must not drift from Dask's."""
+    import dask.config
+    import distributed  # noqa: F401  (registers Dask's distributed configuration)
+
+    from stewart_emulator.cli.campaign import WORKER_ENV
+
+    want = dask.config.get("distributed.nanny.pre-spawn-environ")
+    assert WORKER_ENV == {k: str(v) for k, v in want.items()}
