@@ -99,9 +99,10 @@ def process_recording(recording: str, model_doc: dict, options: dict, content_ha
 
 
 def warm_for_outputs() -> None:
-    """Import what the table and the report need (pandas, matplotlib): queued behind every
-    recording, so a worker runs it when the recordings are all taken -- in the time it would
-    wait for the last one -- and draws at once after."""
+    """Import what the table and the report need (pandas, matplotlib): on the workers, queued
+    behind every recording, so a worker runs it when the recordings are all taken -- in the
+    time it would wait for the last one -- and draws at once after; in this process, in a
+    thread while fewer workers than cores analyse."""
     import pandas  # noqa: F401  (imported for the table's writer)
 
     from stewart_emulator.analysis.report import pyplot
@@ -238,12 +239,12 @@ class _Dask:
     """A ``dask.distributed`` client: a LocalCluster of ``workers`` processes, or the cluster
     at ``scheduler``."""
 
-    def __init__(self, workers: int | None, scheduler: str | None) -> None:
+    def __init__(self, workers: int | None, scheduler: str | None, warm: bool = True) -> None:
         from dask.distributed import Client, LocalCluster
 
         from stewart_emulator.errors import ConfigError
 
-        self.cluster = None
+        self.cluster, self.warm = None, warm
         if scheduler:
             try:
                 self.client = Client(scheduler, timeout="5s")
@@ -270,7 +271,7 @@ class _Dask:
             fut = self.client.submit(_timed, *args, pure=False, priority=len(jobs) - k,
                                      key=f"recording-{i}-{os.getpid()}-{time.time_ns()}")
             futures[fut] = (i, args)
-        for k in range(self.n_workers()):  # behind the recordings (priority below them all)
+        for k in range(self.n_workers() if self.warm else 0):  # behind the recordings
             self.client.submit(warm_for_outputs, pure=False, priority=-1,
                                key=f"warm-{k}-{os.getpid()}-{time.time_ns()}")
         for fut in as_completed(list(futures)):
@@ -487,19 +488,23 @@ def run(args: argparse.Namespace) -> int:
     _check(args)
     out = Path(args.out)
     workers = args.workers or os.cpu_count() or 1
-    pool = _Ahead(lambda: _Dask(workers, args.scheduler))
+    # fewer local workers than cores: this process has a core to itself while they analyse,
+    # so it imports for the outputs meanwhile and writes them (no worker waits on it)
+    spare = args.scheduler is None and workers < (os.cpu_count() or 1)
+    pool = _Ahead(lambda: _Dask(workers, args.scheduler, warm=not spare))
     if args.scheduler is None and _computes(args, out):
         start_fork_server()  # imports for the workers while this process reads (below)
         pool.start()
     try:
-        return _run(args, out, workers, pool, t0)
+        return _run(args, out, workers, pool, t0, spare)
     finally:
         pool.close()
         if pool.started and args.scheduler is None:
             stop_fork_server()
 
 
-def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: float) -> int:
+def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: float,
+         spare: bool = False) -> int:
     from stewart_emulator.analysis.campaign import CampaignOptions, trends
     from stewart_emulator.analysis.campaign_report import summary_lines
     from stewart_emulator.cli.paths import write_json
@@ -516,6 +521,9 @@ def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: fl
     where = args.scheduler or f"{workers} local worker(s)"
     prog.message(f"campaign: {len(recordings)} recording(s) on {where}")
     timing: dict = {}
+    warm = threading.Thread(target=warm_for_outputs, name="campaign-warm", daemon=True)
+    if spare and pool.started:
+        warm.start()
     results = run_campaign(recordings, model, options, out, executor=pool,
                            use_cache=not args.no_cache, progress=prog, close_executor=False,
                            timing=timing)
@@ -524,8 +532,10 @@ def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: fl
     prog.finish(f"{len(results)} recording(s), {n_err} failed")
     tr = trends(results, args.reference)
     (out / "trends.json").write_text(json.dumps(tr.to_json(), indent=2) + "\n")
+    if warm.is_alive():
+        warm.join()
     pq, csv, report = write_outputs(results, tr, out, f"campaign: {len(results)} recordings "
-                                    f"against {model.name}", pool)
+                                    f"against {model.name}", None if spare else pool)
     for line in summary_lines(results, tr):
         print(line, file=sys.stderr)
     print(f"table {pq} ({csv.name})\nreport {report}", file=sys.stderr)

@@ -239,6 +239,11 @@ def test_the_fork_server_stops_at_once_and_starts_again():
     start_fork_server()
     again = server._forkserver_pid
     assert again not in (None, pid)
+    import multiprocessing
+
+    child = multiprocessing.get_context("forkserver").Process(target=int)
+    child.start()  # served: the server has started (its environment is readable)
+    child.join()
     env = open(f"/proc/{again}/environ", "rb").read().split(b"\0")
     assert b"OPENBLAS_NUM_THREADS=1" in env
     stop_fork_server()
