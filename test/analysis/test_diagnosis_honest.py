@@ -6,7 +6,8 @@
   above the tested one that separates them;
 * nonlinear effects on IMU data (a rate limit, a play in a rotational DOF): the written model
   at least halves the error;
-* two effects at once (a resonance plus a delay): both named within tolerance.
+* two effects at once (a resonance plus a delay): both named within tolerance, the one
+  that removes more alone first.
 """
 
 from __future__ import annotations
@@ -138,6 +139,9 @@ def test_resonance_plus_delay_both_named():
     meas = _measurement(case)
     d1 = diagnose(meas, base)
     assert d1.verdict is not None and d1.next is not None, d1.summary()
+    # written in the order that lowers the error most at each step: the first member alone
+    # (with the pair's values) leaves less than the second alone
+    assert d1.verdict.error <= d1.next.error < d1.baseline_error, d1.summary()
     named = {d1.verdict.candidate.effect: d1.verdict.params}
     d2 = diagnose(meas, d1.applied_model())
     assert d2.verdict is not None, d2.summary()
@@ -151,3 +155,28 @@ def test_resonance_plus_delay_both_named():
     assert d3.verdict is None and d3.explained, d3.summary()
     assert d3.baseline_error <= d1.baseline_error / 3
     assert np.isfinite(d3.baseline_error)
+
+
+@pytest.mark.parametrize("dof,tau_s,freq_hz,damping", [("heave", 0.059, 13.95, 0.1),
+                                                       ("pitch", 0.052, 12.6, 0.2)])
+def test_a_pair_is_written_in_the_order_that_lowers_the_error_most(dof, tau_s, freq_hz,
+                                                                   damping):
+    """The demo's hosts: a longer delay and a mode above the band.  The mode's own single fit
+    explains a little more than the delay's, but with the pair's values it alone removes
+    almost nothing ("add resonance: 0.668 -> 0.657, then refit delay" before): the delay
+    goes first, and the next round names the mode within tolerance."""
+    base = Model.reduced(5.0, 0.035, name="baseline")
+    truth = Model("truth", (block_from_dict({"effect": "platform_filter", "fb_hz": 5.0}),
+                            block_from_dict({"effect": "delay", "tau_s": tau_s}),
+                            block_from_dict({"effect": "resonance", "freq_hz": freq_hz,
+                                             "damping": damping})))
+    meas = _measurement(C.Case(5150, "pair", dof, "imu", base, truth, None))
+    d1 = diagnose(meas, base)
+    assert d1.next is not None, d1.summary()
+    assert (d1.verdict.candidate.effect, d1.next.candidate.effect) == ("delay", "resonance")
+    assert d1.verdict.error <= d1.next.error < d1.baseline_error
+    assert d1.verdict.error < 0.5 * d1.baseline_error
+    d2 = diagnose(meas, d1.applied_model())
+    assert d2.verdict is not None and d2.verdict.candidate.effect == "resonance", d2.summary()
+    assert d2.verdict.params["freq_hz"] == pytest.approx(freq_hz, rel=0.05)
+    assert d2.baseline_error == pytest.approx(d1.verdict.error, rel=0.05)

@@ -637,7 +637,11 @@ def diagnose(meas: Measurement, model: Model, factories: Sequence[Factory] | Non
                 verdict = single
                 alts = [f for f in ties(fits, n) if f.candidate is not single.candidate][:3]
             else:
-                verdict, nxt = lead, trail
+                # Written in the order that lowers the error most at each step: the member
+                # that alone, with the pair's values, leaves the smaller error goes first (the
+                # lead by its own single fit can be the one that removes little by itself --
+                # "add resonance: 0.51 -> 0.48, then refit delay: -> 0.024").
+                verdict, nxt = sorted((lead, trail), key=lambda m: round(m.error, 12))
                 pair_error = best.error
                 verdict = dataclasses.replace(verdict, evidence=(
                     f"{verdict.evidence}; with {nxt.candidate.label()} next, the pair "
