@@ -80,11 +80,12 @@ def _demo(args: argparse.Namespace) -> int:
         print("== run: the default scenario on real rclpy nodes (about 95 s)", file=sys.stderr)
         bag = _clean_run(out, args.domain_id)
     failures = 0
+    reports = {}
     for dof in ("heave", "pitch"):
+        reports[dof] = fresh_path(out / f"report_{dof}")  # a new folder if one is there
         failures += _step(f"analyse {dof}", [
             "analyse", str(bag), "--dof", dof, "--model", model,
-            "--json", str(out / f"analysis_{dof}.json"),
-            "--report", str(fresh_path(out / f"report_{dof}"))]) != 0
+            "--json", str(out / f"analysis_{dof}.json"), "--report", str(reports[dof])]) != 0
         if not _have("diagnose"):
             continue
         models = [model]
@@ -110,8 +111,8 @@ def _demo(args: argparse.Namespace) -> int:
               + "; ".join(_FAILED) + ". What the other steps wrote is in " + str(out),
               file=sys.stderr)
         return 1
-    print(f"\nDone. Open {out}/report_heave/index.html (and the other report folders).",
-          file=sys.stderr)
+    print(f"\nDone. Open {reports['heave'] / 'index.html'} (and the other report folders "
+          f"of this run in {out}).", file=sys.stderr)
     return 0
 
 
