@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from stewart_emulator.core.effects.jit import njit
+from stewart_emulator.core.effects.jit import COMPILED, njit
 
 
 @njit
@@ -48,6 +48,10 @@ def lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
     bb, aa = np.zeros(m), np.zeros(m)
     bb[:b.shape[0]], aa[:a.shape[0]] = b / a[0], a / a[0]
     x = np.asarray(x, dtype=float)
+    if not COMPILED:  # the kernel as plain Python loops per sample: scipy's C loop instead
+        from scipy import signal
+
+        return signal.lfilter(bb, aa, x, axis=0)
     cols = np.ascontiguousarray(x.reshape(x.shape[0], -1))
     return _df2t(bb, aa, cols).reshape(x.shape)
 

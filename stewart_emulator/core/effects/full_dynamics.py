@@ -50,6 +50,7 @@ from stewart_emulator.core.dynamics import RigidBody
 from stewart_emulator.core.effects.full_dynamics_kernel import (DR_MAX, DT, DV_MAX, G, H, KD,
                                                                 KP, KS, M, M_ACT, N_SUB, V_MAX,
                                                                 simulate_kernel, step_kernel)
+from stewart_emulator.core.effects.jit import COMPILED
 from stewart_emulator.core.frames import euler_to_matrix_scalar
 from stewart_emulator.core.geometry import (MPI_PARAMS, ControlParams, InertialParams, Limits,
                                             PlatformParams, mpi_params)
@@ -324,7 +325,8 @@ class FullDynamicsState(BlockState):
         self.zdot = self.plant.rhs(self.z, ref0, np.zeros(6))
         self.saturation_events = 0
         self._consts = _kernel_constants(self)
-        self._warm_kernel()
+        if COMPILED:
+            self._warm_kernel()
 
     def _warm_kernel(self) -> None:
         """Compile (or load from numba's disk cache) the tick kernel now, on copies of the
@@ -346,7 +348,10 @@ class FullDynamicsState(BlockState):
 
     def step(self, pos, vel, acc):
         """One tick, compiled (:mod:`~stewart_emulator.core.effects.full_dynamics_kernel`;
-        the same arithmetic as :meth:`step_reference`)."""
+        the same arithmetic as :meth:`step_reference`, which runs instead when numba's
+        compiler is off: faster than the kernel as plain Python)."""
+        if not COMPILED:
+            return self.step_reference(pos, vel, acc)
         out_vel, out_acc = np.empty(6), np.empty(6)
         got = step_kernel(np.ascontiguousarray(pos, dtype=np.float64),
                           np.ascontiguousarray(vel, dtype=np.float64), *self._kernel_state(),
@@ -362,6 +367,13 @@ class FullDynamicsState(BlockState):
         pos = np.ascontiguousarray(pos, dtype=np.float64)
         vel = np.ascontiguousarray(vel, dtype=np.float64)
         out = [np.empty_like(pos) for _ in range(3)]
+        if not COMPILED:
+            for i in range(pos.shape[0]):
+                try:
+                    out[0][i], out[1][i], out[2][i] = self.step_reference(pos[i], vel[i], None)
+                except KinematicsError as err:
+                    raise KinematicsError(f"{err} at tick {i}") from err
+            return out[0], out[1], out[2]
         got = simulate_kernel(pos, vel, *self._kernel_state(), *self._consts, *out)
         if got < 0:
             raise KinematicsError("full_dynamics: the platform state became non-finite at "
