@@ -1,11 +1,8 @@
 """The scipy.signal-free filter, transfer function, detrend and peak finder
-(:mod:`stewart_emulator.core.filters`) against scipy.signal, and that the simulation and the
-analysis no longer import it."""
+(:mod:`stewart_emulator.core.filters`) against scipy.signal (that the simulation and the
+analysis no longer import it: ``test/test_layers.py``)."""
 
 from __future__ import annotations
-
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -63,16 +60,3 @@ def test_find_peaks_is_scipys_with_flat_peaks():
     assert np.array_equal(got, want)
     assert filters.find_peaks(np.array([1.0, 2.0]), 0.0).size == 0
 
-
-def test_the_simulation_and_the_analysis_do_not_import_scipy_signal_stats_or_pyplot():
-    """scipy.signal and scipy.stats cost about a second to import, pyplot 0.3 s: every command
-    and campaign worker paid them before its first line of work (pyplot: on the first
-    figure)."""
-    code = ("import sys; import stewart_emulator.analysis.diagnosis, "
-            "stewart_emulator.analysis.spectral, stewart_emulator.analysis.report, "
-            "stewart_emulator.cli.compare, stewart_emulator.core.model; "
-            "print(sorted(m for m in ('scipy.signal', 'scipy.stats', 'matplotlib.pyplot') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()
-    assert out == "[]"
