@@ -140,14 +140,59 @@ def tau_groups(tau_s: np.ndarray, base: float = 0.0) -> tuple[list[float], list[
     return [base + v for v in taus], [np.asarray(tau_s) == v for v in taus]
 
 
-def input_ready_until(now_s: float, covered_s: float, max_wait_s: float) -> float:
+def input_ready_until(now_s: float, covered_s: float, max_wait_s: float,
+                      awake_since_s: float = -math.inf) -> float:
     """How far a real-time model may step at ``now_s`` when its input is known up to
     ``covered_s``: to ``covered_s`` while the input is late by at most ``max_wait_s`` (a
     stall: the input is on its way, and waiting keeps it exact), and to ``now_s`` once it is
     missing for longer (an outage, or no input yet: there is nothing to wait for, so the
-    output stays on time, holding the newest input, and the watchdog fades it).  Callers
-    bound the result by ``now_s``."""
-    return now_s if covered_s < now_s - max_wait_s else covered_s
+    output stays on time, holding the newest input, and the watchdog fades it).  The wait is
+    counted from ``awake_since_s`` when that is later than ``covered_s``: a model whose own
+    process was stalled (the whole machine frozen, its sender with it) gives the input
+    ``max_wait_s`` after it runs again, as the sender's backlog arrives after its own.
+    Callers bound the result by ``now_s``."""
+    if covered_s == -math.inf:
+        return now_s
+    return now_s if max(covered_s, awake_since_s) < now_s - max_wait_s else covered_s
+
+
+class InputWait:
+    """The wait for late input of one real-time model (:func:`input_ready_until`), with the
+    model's own stalls: a gap between its calls longer than two periods and 1 ms (a timer's
+    jitter) means its process did not run, and the input's wait starts again when it runs.
+
+    Parameters
+    ----------
+    max_wait_s : how long the input may be late while the model runs.
+    period_s : the model's tick period (s).
+    """
+
+    def __init__(self, max_wait_s: float, period_s: float) -> None:
+        self.max_wait_s = float(max_wait_s)
+        self.stall_after_s = 2.0 * float(period_s) + 1e-3
+        self.awake_since_s = -math.inf
+        #: the longest time (s) between two calls: the model's own longest stall
+        self.max_gap_s = 0.0
+        #: when (s) that longest gap ended
+        self.max_gap_end_s = math.nan
+        self.stalls = 0
+        #: the time (s) between the latest two calls
+        self.last_gap_s = 0.0
+        self._last_s: float | None = None
+
+    def ready_until(self, now_s: float, covered_s: float) -> float:
+        """:func:`input_ready_until` at ``now_s`` for input covered up to ``covered_s``."""
+        last = self._last_s
+        if last is not None and now_s > last:
+            gap = self.last_gap_s = now_s - last
+            if gap > self.max_gap_s:
+                self.max_gap_s, self.max_gap_end_s = gap, now_s
+            if gap > self.stall_after_s:
+                self.awake_since_s = now_s
+                self.stalls += 1
+        if last is None or now_s > last:
+            self._last_s = now_s
+        return input_ready_until(now_s, covered_s, self.max_wait_s, self.awake_since_s)
 
 
 @dataclass(frozen=True)
@@ -215,9 +260,10 @@ class Emulator:
         tau, so the sampled input time never jumps.
     max_input_wait_s : a tick whose input (``t - tau``) lies beyond the newest setpoint waits
         for it up to this long behind the clock (a stalled process catches up with exact
-        inputs).  Input missing for longer is an outage, not a stall: the ticks run on time
-        again, holding the newest value, and the watchdog fades them to neutral
-        (:func:`input_ready_until`).  The default 0.25 s covers the stalls measured on the
+        inputs); counted from when the emulator runs again after a stall of its own (the
+        machine frozen: :class:`InputWait`, ``input_wait``).  Input missing for longer is an
+        outage, not a stall: the ticks run on time again, holding the newest value, and the
+        watchdog fades them to neutral (:func:`input_ready_until`).  The default 0.25 s covers the stalls measured on the
         2-core VMs (a bare sleep loop: 30-55 ms a dozen times in 20 s; the pipeline's
         executor: up to 170 ms).
     """
@@ -233,6 +279,12 @@ class Emulator:
         self.h_s = self.dt_s / self.substeps
         self.max_catchup_s = max_catchup_s
         self.max_input_wait_s = max_input_wait_s
+        self.input_wait = InputWait(max_input_wait_s, self.dt_s)
+        self._arrived_s: float | None = None  # the clock when the newest setpoint arrived
+        self._call_s = math.nan  # the clock of the current advance_to
+        self._trips_seen = 0
+        #: (no setpoint for s, own gap s) at each of the latest watchdog trips
+        self.trip_evidence: list[tuple[float, float]] = []
         self.delay_slew = delay_slew
         self.buffer = SetpointBuffer(horizon_s=max(2.0, float(model.delay_s().max()) + 1.0))
         self.stats = EmulatorStats()
@@ -385,6 +437,8 @@ class Emulator:
         except (TypeError, ValueError):
             t = float("nan")
         res = self.guard.check(t, np.asarray(pose, dtype=float), quat_norm, now_s)
+        if res.accepted and now_s is not None:
+            self._arrived_s = now_s
         for tp, xp in res.points:
             self.buffer.push(tp, xp)
         if self._handover is not None and self._handover[0] is None and len(self.buffer):
@@ -400,6 +454,7 @@ class Emulator:
         waited for ``max_input_wait_s``); returns them in order."""
         if self._t0 is None:
             self.start(now_s)
+        self._call_s = now_s
         due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) - self._k + 1
         if due <= 0:
             return []
@@ -424,8 +479,8 @@ class Emulator:
         latest = self.buffer.latest_t_s
         tau_min = self._tau_min
         first = self._t0 + self._k * self.dt_s
-        limit = input_ready_until(now_s, -math.inf if latest is None else latest + tau_min,
-                                  self.max_input_wait_s)
+        limit = self.input_wait.ready_until(
+            now_s, -math.inf if latest is None else latest + tau_min)
         return max(0, min(due, math.floor((limit - first) / self.dt_s + 1e-9) + 1))
 
     def _tick(self) -> TickOutput:
@@ -439,6 +494,8 @@ class Emulator:
             pos = vel = acc = np.full(6, np.nan)
             self._recover_model()
         fade = self.watchdog.update(t_end - self._tau_min, self.buffer.latest_t_s)
+        if self.watchdog.trips != self._trips_seen:
+            self._note_trip()
         if fade:
             pos = vel = acc = self._zeros
         pos, vel, acc = self.limiter.step(pos, vel, acc, force_track=fade)
@@ -448,6 +505,15 @@ class Emulator:
         self.stats.ticks += 1
         self._last = TickOutput(t_end, pos, vel, acc)
         return self._last
+
+    def _note_trip(self) -> None:
+        """What the watchdog's newest trip is read from: how long no setpoint had arrived
+        when the tick that tripped ran (the commander silent, or its messages held up), and
+        how long the emulator itself had not run before that call (its own stall)."""
+        self._trips_seen = self.watchdog.trips
+        silent = (self._call_s - self._arrived_s) if self._arrived_s is not None else math.nan
+        self.trip_evidence = (self.trip_evidence + [
+            (silent, self.input_wait.last_gap_s)])[-Watchdog.KEEP_TRIPS:]
 
     def _motion_tick(self, t_end: float, motion: MotionBase) -> TickOutput:
         """A tick outside the engaged state: the motion base's profile, through the limiter
@@ -518,6 +584,9 @@ class Emulator:
             "watchdog_trips": w.trips, "watchdog_active": int(w.active),
             # setpoint time (s) at which each of the latest trips found the input missing
             "watchdog_trip_times_s": ",".join(f"{t:.3f}" for t in w.trip_times_s),
+            # for each of them: no setpoint had arrived for (ms), the emulator's own gap (ms)
+            "watchdog_trip_silence_ms": ",".join(f"{1e3 * a:.0f}" for a, _ in self.trip_evidence),
+            "watchdog_trip_own_gap_ms": ",".join(f"{1e3 * b:.0f}" for _, b in self.trip_evidence),
             "starved_s": round(w.starved_s, 4) if w.armed else 0.0,
             "model_errors": self.stats.model_errors, "model_ramping": int(self._ramp is not None)}
         out.update({f"limited_{k}": v for k, v in sorted(ls.by_reason.items())})

@@ -26,7 +26,7 @@ import numpy as np
 
 from stewart_emulator.core.frames import (
     GRAVITY_M_S2, euler_to_quat_scalar, world_to_body_scalar)
-from stewart_emulator.core.emulator import input_ready_until
+from stewart_emulator.core.emulator import InputWait
 from stewart_emulator.core.model import Model
 from stewart_emulator.core.stage import SignalStage
 from stewart_emulator.errors import ConfigError
@@ -176,6 +176,7 @@ class VirtualImu:
         self.sensor = sensor
         self.raw = raw
         self.max_input_wait_s = max_input_wait_s
+        self.input_wait = InputWait(max_input_wait_s, 1.0 / rate_hz)
         self._tau_host = float(host.delay_s().min())
         # pose, velocity and acceleration go through the host side by side (columns 0-5,
         # 6-11, 12-17 of one stage), so their ticks stay aligned
@@ -225,10 +226,10 @@ class VirtualImu:
     def _ready_s(self, t_s: float) -> float:
         """How far the host may step: as far as the platform stream covers, waiting up to
         ``max_input_wait_s`` for it; on time when it is missing longer
-        (:func:`~stewart_emulator.core.emulator.input_ready_until`)."""
+        (:class:`~stewart_emulator.core.emulator.InputWait`: counted again after its own stall)."""
         latest = self._host.buffer.latest_t_s
         covered = -math.inf if latest is None else latest + self._tau_host
-        return min(t_s, input_ready_until(t_s, covered, self.max_input_wait_s))
+        return min(t_s, self.input_wait.ready_until(t_s, covered))
 
     def advance_to(self, t_s: float) -> list[ImuSample]:
         """IMU samples up to ``t_s`` (fewer while platform data are still on their way)."""

@@ -471,6 +471,10 @@ class EmulatorNode(LifecycleNode):
                 "resyncs": s.resyncs, "setpoints_received": self.received,
                 "published_per_topic": self.published,
                 "max_publish_ms": round(1e3 * self.max_publish_s, 3),
+                # the emulator's own longest stall (the time between two of its calls)
+                "max_stall_ms": round(1e3 * self.emulator.input_wait.max_gap_s, 1),
+                "max_stall_end_s": round(self.emulator.input_wait.max_gap_end_s, 3),
+                "stalls": self.emulator.input_wait.stalls,
                 # the newest tick's stamp minus the clock: within a tick while it keeps up
                 "model_time_drift_ms": round(1e3 * (self.emulator.model_time_s - self._now_s()),
                                              3),

@@ -92,12 +92,20 @@ class RunResult:
         if sent and got < MIN_FRACTION * sent:
             out.append(f"the emulator received {got} of the {sent} setpoints sent "
                        f"({100 * got / sent:.1f} %)")
-        trips = [t for t in _times(self.emulator_stats.get("watchdog_trip_times_s", ""))
+        e = self.emulator_stats
+        silent, own = (_times(e.get(k, "")) for k in ("watchdog_trip_silence_ms",
+                                                      "watchdog_trip_own_gap_ms"))
+        trips = [(t, i) for i, t in enumerate(_times(e.get("watchdog_trip_times_s", "")))
                  if self.window_s[0] <= t <= self.window_s[1]]
         if trips:
+            def why(i: int) -> str:  # the evidence the emulator kept beside each trip
+                if i >= min(len(silent), len(own)):
+                    return ""
+                return (f": no setpoint had arrived for {silent[i]:.0f} ms, the emulator "
+                        f"itself had not run for {own[i]:.0f} ms")
             out.append(f"the emulator's watchdog faded the output {len(trips)} time(s) while "
-                       f"the signal ran (setpoints late at {', '.join(f'{t:.2f}' for t in trips)}"
-                       " s)")
+                       "the signal ran (setpoints late at "
+                       f"{', '.join(f'{t:.2f} s{why(i)}' for t, i in trips)})")
         return out
 
     def to_json(self) -> dict:

@@ -69,7 +69,9 @@ def test_underrun_holds_latest_setpoint():
     em.start(0.0)
     em.push_setpoint(0.0, np.full(6, 1e-5))  # small: the envelope limiter lets it through
     assert len(em.advance_to(0.05)) == 1  # later ticks wait for their input (a stall) ...
-    out = em.advance_to(0.25)  # ... missing for longer than max_input_wait_s: an outage
+    out = []
+    for k in range(6, 26):  # ... missing longer than max_input_wait_s while the emulator runs
+        out += em.advance_to(0.01 * k)  # (called every tick): an outage
     # every tick up to the clock, holding the newest value: the output is on time again
     assert [round(o.t_s, 6) for o in out] == [round(0.01 * k, 6) for k in range(1, 26)]
     assert np.allclose(out[14].pos, 1e-5, rtol=1e-3)  # t = 0.15 s: the newest value held
@@ -101,6 +103,52 @@ def test_a_stall_waits_for_its_input_and_an_outage_does_not():
     assert [round(o.t_s, 6) for o in out] == [round(0.01 * k, 6) for k in range(10, 16)]
     assert np.allclose([o.pos[0] for o in out], [1e-6 * k for k in range(10, 16)], rtol=1e-3)
     assert em.stats.underruns == 0  # the exact input, nothing held
+
+
+def _fed_until(em: Emulator, t_end_s: float, dt_s: float) -> None:
+    """Setpoints (small ramps) and calls every ``dt_s`` up to ``t_end_s``, on time."""
+    for k in range(round(t_end_s / dt_s) + 1):
+        em.push_setpoint(k * dt_s, np.full(6, 1e-6 * k * dt_s), 1.0, k * dt_s)
+        em.advance_to(k * dt_s)
+
+
+def test_a_frozen_machine_waits_for_the_senders_backlog():
+    """The whole machine stops for 0.6 s (the emulator and its sender with it).  The
+    emulator's timer runs first when it resumes, before the sender's backlog has arrived:
+    the wait for the input starts again then (its own stall is no outage of the sender), so
+    the backlog is taken, every tick with its exact input, and the watchdog does not fade."""
+    model = Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]})
+    em = Emulator(model, 500.0)
+    _fed_until(em, 1.0, 0.002)
+    ticks = em.stats.ticks
+    assert em.advance_to(1.6) == []  # resumed: the timer first; the input is 0.6 s old
+    for k in range(501, 801):  # the sender's backlog, published as it resumes
+        em.push_setpoint(k * 0.002, np.full(6, 1e-6 * k * 0.002))
+    out = em.advance_to(1.601)
+    assert len(out) == 300 and em.stats.ticks == ticks + 300
+    assert np.allclose([o.pos[0] for o in out], [1e-6 * o.t_s for o in out], rtol=1e-6)
+    assert em.safety_stats()["watchdog_trips"] == 0 and em.stats.underruns == 0
+    assert em.input_wait.stalls == 1 and abs(em.input_wait.max_gap_s - 0.6) < 1e-9
+
+
+def test_a_frozen_machine_whose_sender_stays_silent_fades():
+    """After the same stall, input that does not arrive within max_input_wait_s of the
+    emulator running again is an outage: the ticks go on time, the watchdog fades."""
+    model = Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]})
+    em = Emulator(model, 500.0, max_input_wait_s=0.25)
+    _fed_until(em, 1.0, 0.002)
+    waited = [len(em.advance_to(1.6 + 0.002 * k)) for k in range(125)]  # < 0.25 s: waiting
+    assert sum(waited) == 0
+    late = em.advance_to(1.6 + 0.252)  # 0.252 s after it resumed: no input, an outage
+    assert abs(late[-1].t_s - 1.852) < 1e-9 and len(late) == 426
+    assert em.safety_stats()["watchdog_trips"] == 1
+    # kept beside the trip: no setpoint for 0.852 s, the emulator's own gap one call's
+    assert em.trip_evidence == [pytest.approx((0.852, 0.004))]
+    assert em.safety_stats()["watchdog_trip_silence_ms"] == "852"
+    # a gap between calls of two periods is no stall of the emulator's own
+    em = Emulator(model, 500.0)
+    _fed_until(em, 0.5, 0.004)
+    assert em.input_wait.stalls == 0 and abs(em.input_wait.max_gap_s - 0.004) < 1e-9
 
 
 def test_resync_after_long_suspension():

@@ -147,3 +147,24 @@ def test_the_measurement_equation_at_a_lever_arm_and_the_float_path():
                 assert np.concatenate([x.specific_force, x.rate, x.quat]).tolist() == v
                 n += 1
         assert n > 350
+
+
+def test_a_frozen_machine_waits_for_the_platforms_backlog():
+    """The whole machine stops for 0.6 s, the platform stream's sender with the IMU: when
+    the IMU's timer runs first on resuming, it waits for the backlog (its own stall is no
+    outage of the platform stream) and then samples it, none held; a stream silent for
+    longer than max_input_wait_s while the IMU runs is an outage (samples on time)."""
+    def state(t):
+        return np.array([0, 0, 0.01 * np.sin(3 * t), 0, 0, 0]), np.zeros(6), np.zeros(6)
+
+    imu = VirtualImu(host_model("none"), profile("ideal"), 500.0)
+    imu.start(0.0)
+    got = feed(imu, state, 1.0)
+    assert imu.advance_to(1.6) == []  # resumed, the platform's backlog not yet here
+    for k in range(501, 801):
+        imu.push_state(k / 500.0, *state(k / 500.0))
+    got += imu.advance_to(1.6)
+    assert [round(s.t_s * 500) for s in got] == list(range(len(got)))  # every sample, in turn
+    assert round(got[-1].t_s * 500) == 800 and imu.input_wait.stalls == 1
+    silent = [len(imu.advance_to(1.6 + 0.002 * k)) for k in range(1, 127)]
+    assert sum(silent[:125]) == 0 and silent[125] == 126  # silent 0.252 s while running
