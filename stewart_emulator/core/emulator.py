@@ -159,7 +159,9 @@ def input_ready_until(now_s: float, covered_s: float, max_wait_s: float,
 class InputWait:
     """The wait for late input of one real-time model (:func:`input_ready_until`), with the
     model's own stalls: a gap between its calls longer than two periods and 1 ms (a timer's
-    jitter) means its process did not run, and the input's wait starts again when it runs.
+    jitter) means its process did not run, and the input's wait starts again when it runs --
+    if the input was current when the stall began (an outage declared already stays one:
+    the model's stalls during it do not hold its output back again).
 
     Parameters
     ----------
@@ -188,8 +190,9 @@ class InputWait:
             if gap > self.max_gap_s:
                 self.max_gap_s, self.max_gap_end_s = gap, now_s
             if gap > self.stall_after_s:
-                self.awake_since_s = now_s
                 self.stalls += 1
+                if covered_s >= last - self.max_wait_s:  # the input was current when it began
+                    self.awake_since_s = now_s
         if last is None or now_s > last:
             self._last_s = now_s
         return input_ready_until(now_s, covered_s, self.max_wait_s, self.awake_since_s)

@@ -145,6 +145,10 @@ def test_a_frozen_machine_whose_sender_stays_silent_fades():
     # kept beside the trip: no setpoint for 0.852 s, the emulator's own gap one call's
     assert em.trip_evidence == [pytest.approx((0.852, 0.004))]
     assert em.safety_stats()["watchdog_trip_silence_ms"] == "852"
+    # the outage stays one: a stall of the emulator's own during it does not hold the
+    # output back again (each held it 0.25 s and piled late ticks in a pipeline run)
+    assert len(em.advance_to(1.852 + 0.02)) == 10 and em.input_wait.stalls == 2
+    assert [len(em.advance_to(1.872 + 0.002 * k)) for k in range(1, 6)] == [1] * 5
     # a gap between calls of two periods is no stall of the emulator's own
     em = Emulator(model, 500.0)
     _fed_until(em, 0.5, 0.004)
