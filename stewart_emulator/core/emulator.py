@@ -141,27 +141,29 @@ def tau_groups(tau_s: np.ndarray, base: float = 0.0) -> tuple[list[float], list[
 
 
 def input_ready_until(now_s: float, covered_s: float, max_wait_s: float,
-                      awake_since_s: float = -math.inf) -> float:
+                      wait_from_s: float = -math.inf) -> float:
     """How far a real-time model may step at ``now_s`` when its input is known up to
     ``covered_s``: to ``covered_s`` while the input is late by at most ``max_wait_s`` (a
     stall: the input is on its way, and waiting keeps it exact), and to ``now_s`` once it is
     missing for longer (an outage, or no input yet: there is nothing to wait for, so the
     output stays on time, holding the newest input, and the watchdog fades it).  The wait is
-    counted from ``awake_since_s`` when that is later than ``covered_s``: a model whose own
-    process was stalled (the whole machine frozen, its sender with it) gives the input
-    ``max_wait_s`` after it runs again, as the sender's backlog arrives after its own.
-    Callers bound the result by ``now_s``."""
+    counted from ``wait_from_s`` when that is later than ``covered_s``: the input's time
+    moved on by the model's own stalls since (:class:`InputWait`).  Callers bound the result
+    by ``now_s``."""
     if covered_s == -math.inf:
         return now_s
-    return now_s if max(covered_s, awake_since_s) < now_s - max_wait_s else covered_s
+    return now_s if max(covered_s, wait_from_s) < now_s - max_wait_s else covered_s
 
 
 class InputWait:
-    """The wait for late input of one real-time model (:func:`input_ready_until`), with the
-    model's own stalls: a gap between its calls longer than two periods and 1 ms (a timer's
-    jitter) means its process did not run, and the input's wait starts again when it runs --
-    if the input was current when the stall began (an outage declared already stays one:
-    the model's stalls during it do not hold its output back again).
+    """The wait for late input of one real-time model (:func:`input_ready_until`), counting
+    only the time the model runs.  A gap between its calls (those with a tick due) longer
+    than two periods and 1 ms (a timer's jitter) means its process did not run -- the
+    machine frozen, the input's sender with it, whose backlog arrives after the model's own
+    timer has fired -- and that gap is not counted as waiting, unless the input was missing
+    for longer than ``max_wait_s`` already when it began (an outage declared stays one).
+    So the output is held back at most ``max_wait_s`` of the model's running time per
+    silence of its input.
 
     Parameters
     ----------
@@ -172,30 +174,38 @@ class InputWait:
     def __init__(self, max_wait_s: float, period_s: float) -> None:
         self.max_wait_s = float(max_wait_s)
         self.stall_after_s = 2.0 * float(period_s) + 1e-3
-        self.awake_since_s = -math.inf
+        #: where the wait counts from: the input's time moved on by the stalls since
+        self.wait_from_s = -math.inf
         #: the longest time (s) between two calls: the model's own longest stall
         self.max_gap_s = 0.0
         #: when (s) that longest gap ended
         self.max_gap_end_s = math.nan
         self.stalls = 0
-        #: the time (s) between the latest two calls
-        self.last_gap_s = 0.0
+        #: the longest time (s) between two calls since the input last arrived
+        self.gap_since_input_s = 0.0
         self._last_s: float | None = None
+
+    def input_arrived(self) -> None:
+        """New input arrived (for :attr:`gap_since_input_s`)."""
+        self.gap_since_input_s = 0.0
 
     def ready_until(self, now_s: float, covered_s: float) -> float:
         """:func:`input_ready_until` at ``now_s`` for input covered up to ``covered_s``."""
         last = self._last_s
-        if last is not None and now_s > last:
-            gap = self.last_gap_s = now_s - last
+        if last is not None and now_s < last:  # the clock went back (a restart, sim time)
+            self.wait_from_s, last = -math.inf, None
+        if last is not None:
+            gap = now_s - last
+            self.gap_since_input_s = max(self.gap_since_input_s, gap)
             if gap > self.max_gap_s:
                 self.max_gap_s, self.max_gap_end_s = gap, now_s
             if gap > self.stall_after_s:
                 self.stalls += 1
-                if covered_s >= last - self.max_wait_s:  # the input was current when it began
-                    self.awake_since_s = now_s
-        if last is None or now_s > last:
-            self._last_s = now_s
-        return input_ready_until(now_s, covered_s, self.max_wait_s, self.awake_since_s)
+                ref = max(covered_s, self.wait_from_s)
+                if ref >= last - self.max_wait_s:  # still waiting (or not) as it began
+                    self.wait_from_s = ref + gap
+        self._last_s = now_s
+        return input_ready_until(now_s, covered_s, self.max_wait_s, self.wait_from_s)
 
 
 @dataclass(frozen=True)
@@ -263,8 +273,8 @@ class Emulator:
         tau, so the sampled input time never jumps.
     max_input_wait_s : a tick whose input (``t - tau``) lies beyond the newest setpoint waits
         for it up to this long behind the clock (a stalled process catches up with exact
-        inputs); counted from when the emulator runs again after a stall of its own (the
-        machine frozen: :class:`InputWait`, ``input_wait``).  Input missing for longer is an
+        inputs); counting only the time the emulator runs (a stall of its own, the machine
+        frozen, is not counted: :class:`InputWait`, ``input_wait``).  Input missing for longer is an
         outage, not a stall: the ticks run on time again, holding the newest value, and the
         watchdog fades them to neutral (:func:`input_ready_until`).  The default 0.25 s covers the stalls measured on the
         2-core VMs (a bare sleep loop: 30-55 ms a dozen times in 20 s; the pipeline's
@@ -440,8 +450,10 @@ class Emulator:
         except (TypeError, ValueError):
             t = float("nan")
         res = self.guard.check(t, np.asarray(pose, dtype=float), quat_norm, now_s)
-        if res.accepted and now_s is not None:
-            self._arrived_s = now_s
+        if res.accepted:
+            self.input_wait.input_arrived()
+            if now_s is not None:
+                self._arrived_s = now_s
         for tp, xp in res.points:
             self.buffer.push(tp, xp)
         if self._handover is not None and self._handover[0] is None and len(self.buffer):
@@ -512,11 +524,12 @@ class Emulator:
     def _note_trip(self) -> None:
         """What the watchdog's newest trip is read from: how long no setpoint had arrived
         when the tick that tripped ran (the commander silent, or its messages held up), and
-        how long the emulator itself had not run before that call (its own stall)."""
+        the longest the emulator itself had not run since the newest setpoint (its own
+        stall)."""
         self._trips_seen = self.watchdog.trips
         silent = (self._call_s - self._arrived_s) if self._arrived_s is not None else math.nan
         self.trip_evidence = (self.trip_evidence + [
-            (silent, self.input_wait.last_gap_s)])[-Watchdog.KEEP_TRIPS:]
+            (silent, self.input_wait.gap_since_input_s)])[-Watchdog.KEEP_TRIPS:]
 
     def _motion_tick(self, t_end: float, motion: MotionBase) -> TickOutput:
         """A tick outside the engaged state: the motion base's profile, through the limiter
@@ -587,7 +600,7 @@ class Emulator:
             "watchdog_trips": w.trips, "watchdog_active": int(w.active),
             # setpoint time (s) at which each of the latest trips found the input missing
             "watchdog_trip_times_s": ",".join(f"{t:.3f}" for t in w.trip_times_s),
-            # for each of them: no setpoint had arrived for (ms), the emulator's own gap (ms)
+            # for each: no setpoint had arrived for (ms), the emulator's longest own gap since
             "watchdog_trip_silence_ms": ",".join(f"{1e3 * a:.0f}" for a, _ in self.trip_evidence),
             "watchdog_trip_own_gap_ms": ",".join(f"{1e3 * b:.0f}" for _, b in self.trip_evidence),
             "starved_s": round(w.starved_s, 4) if w.armed else 0.0,

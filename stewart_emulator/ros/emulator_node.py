@@ -471,7 +471,7 @@ class EmulatorNode(LifecycleNode):
                 "resyncs": s.resyncs, "setpoints_received": self.received,
                 "published_per_topic": self.published,
                 "max_publish_ms": round(1e3 * self.max_publish_s, 3),
-                # the emulator's own longest stall (the time between two of its calls)
+                # the emulator's own longest stall (between two of its calls with a tick due)
                 "max_stall_ms": round(1e3 * self.emulator.input_wait.max_gap_s, 1),
                 "max_stall_end_s": round(self.emulator.input_wait.max_gap_end_s, 3),
                 "stalls": self.emulator.input_wait.stalls,

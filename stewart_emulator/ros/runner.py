@@ -93,16 +93,21 @@ class RunResult:
             out.append(f"the emulator received {got} of the {sent} setpoints sent "
                        f"({100 * got / sent:.1f} %)")
         e = self.emulator_stats
+        times = _times(e.get("watchdog_trip_times_s", ""))
+        # the evidence kept beside each trip (the newest of each list line up)
         silent, own = (_times(e.get(k, "")) for k in ("watchdog_trip_silence_ms",
                                                       "watchdog_trip_own_gap_ms"))
-        trips = [(t, i) for i, t in enumerate(_times(e.get("watchdog_trip_times_s", "")))
+        trips = [(t, i) for i, t in enumerate(times)
                  if self.window_s[0] <= t <= self.window_s[1]]
         if trips:
-            def why(i: int) -> str:  # the evidence the emulator kept beside each trip
-                if i >= min(len(silent), len(own)):
+            def why(i: int) -> str:
+                a = i - (len(times) - len(silent))
+                b = i - (len(times) - len(own))
+                if not (0 <= a < len(silent) and 0 <= b < len(own)
+                        and math.isfinite(silent[a]) and math.isfinite(own[b])):
                     return ""
-                return (f": no setpoint had arrived for {silent[i]:.0f} ms, the emulator "
-                        f"itself had not run for {own[i]:.0f} ms")
+                return (f": no setpoint had arrived for {silent[a]:.0f} ms, the emulator "
+                        f"itself had not run for up to {own[b]:.0f} ms")
             out.append(f"the emulator's watchdog faded the output {len(trips)} time(s) while "
                        "the signal ran (setpoints late at "
                        f"{', '.join(f'{t:.2f} s{why(i)}' for t, i in trips)})")

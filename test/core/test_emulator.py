@@ -1,9 +1,11 @@
 """The real-time core without ROS: exactness at any rate, catch-up after stalls."""
 
+import math
+
 import numpy as np
 import pytest
 
-from stewart_emulator.core.emulator import Emulator
+from stewart_emulator.core.emulator import Emulator, InputWait
 from stewart_emulator.core.model import Model
 from stewart_emulator.core.signals import default_multisine
 
@@ -142,17 +144,40 @@ def test_a_frozen_machine_whose_sender_stays_silent_fades():
     late = em.advance_to(1.6 + 0.252)  # 0.252 s after it resumed: no input, an outage
     assert abs(late[-1].t_s - 1.852) < 1e-9 and len(late) == 426
     assert em.safety_stats()["watchdog_trips"] == 1
-    # kept beside the trip: no setpoint for 0.852 s, the emulator's own gap one call's
-    assert em.trip_evidence == [pytest.approx((0.852, 0.004))]
+    # kept beside the trip: no setpoint for 0.852 s, the emulator itself stopped 0.6 s
+    assert em.trip_evidence == [pytest.approx((0.852, 0.6))]
     assert em.safety_stats()["watchdog_trip_silence_ms"] == "852"
     # the outage stays one: a stall of the emulator's own during it does not hold the
     # output back again (each held it 0.25 s and piled late ticks in a pipeline run)
     assert len(em.advance_to(1.852 + 0.02)) == 10 and em.input_wait.stalls == 2
     assert [len(em.advance_to(1.872 + 0.002 * k)) for k in range(1, 6)] == [1] * 5
-    # a gap between calls of two periods is no stall of the emulator's own
+    # a gap between calls of two periods and a timer's jitter is no stall of its own
     em = Emulator(model, 500.0)
-    _fed_until(em, 0.5, 0.004)
-    assert em.input_wait.stalls == 0 and abs(em.input_wait.max_gap_s - 0.004) < 1e-9
+    _fed_until(em, 0.5, 0.0045)
+    assert em.input_wait.stalls == 0 and abs(em.input_wait.max_gap_s - 0.0045) < 1e-9
+
+
+def test_a_stall_late_in_the_wait_adds_only_itself():
+    """The wait counts the emulator's running time: a 10 ms stall of its own 0.24 s into a
+    silence moves the outage 10 ms later, not a whole max_input_wait_s."""
+    model = Model.from_dict({"name": "g", "blocks": [{"effect": "gain", "k": 1.0}]})
+    em = Emulator(model, 500.0, max_input_wait_s=0.25)
+    _fed_until(em, 1.0, 0.002)
+    held = sum(len(em.advance_to(1.0 + 0.002 * k)) for k in range(1, 121))  # to 1.24
+    assert held == 0 and len(em.advance_to(1.25)) == 0  # the stall: 1.24 -> 1.25
+    ran = [len(em.advance_to(1.25 + 0.002 * k)) for k in range(1, 11)]  # to 1.27
+    # more than 0.25 s of running time without input first at 1.262: an outage, and the
+    # ticks catch up to the clock at once, then run on time
+    assert ran == [0, 0, 0, 0, 0, 131, 1, 1, 1, 1] and em.input_wait.stalls == 1
+
+
+def test_a_clock_that_goes_back_starts_the_wait_afresh():
+    wait = InputWait(0.25, 0.002)
+    wait.ready_until(10.0, 10.0)
+    wait.ready_until(10.6, 10.0)  # a stall: the wait counts from 10.6
+    assert wait.wait_from_s == pytest.approx(10.6)
+    assert wait.ready_until(1.0, 0.5) == 1.0  # a restart earlier: 0.5 s late is an outage
+    assert wait.wait_from_s == -math.inf
 
 
 def test_resync_after_long_suspension():

@@ -205,8 +205,8 @@ def test_a_lossy_run_says_what_it_lost():
     slow = {**good, "max_gap_s": 0.025, "rate_hz": 40.0}  # a 40 Hz stream: 25 ms is its grid
     res = RunResult("bag", {}, 1.0, {"setpoints_received": 90,
                                      "watchdog_trip_times_s": "9.5,10.5,14.0,21.0",
-                                     "watchdog_trip_silence_ms": "300,231,262,400",
-                                     "watchdog_trip_own_gap_ms": "1,2,250,0"},
+                                     "watchdog_trip_silence_ms": "300,231,862,400",
+                                     "watchdog_trip_own_gap_ms": "1,2,600,0"},
                     {}, {"/sim2/stewart/setpoint": good, "/sim2/stewart/imu/data": slow,
                          "/sim2/stewart/platform/pose": {
                              **good, "fraction": 0.9, "in_window": 90, "max_gap_s": 0.05}},
@@ -218,8 +218,16 @@ def test_a_lossy_run_says_what_it_lost():
     assert "faded the output 2 time(s)" in why and "9.50" not in why  # inside only
     # each with what was silent: the commander's setpoints, or the emulator itself
     assert ("10.50 s: no setpoint had arrived for 231 ms, the emulator itself had not run "
-            "for 2 ms, 14.00 s: no setpoint had arrived for 262 ms, the emulator itself had "
-            "not run for 250 ms") in why
+            "for up to 2 ms, 14.00 s: no setpoint had arrived for 862 ms, the emulator itself "
+            "had not run for up to 600 ms") in why
+    # the evidence lists line up with the trips from their newest end; 'nan' is left out
+    short = RunResult("bag", {}, 1.0, {"setpoints_received": 100,
+                                       "watchdog_trip_times_s": "9.5,10.5,14.0",
+                                       "watchdog_trip_silence_ms": "nan,300",
+                                       "watchdog_trip_own_gap_ms": "3,4"},
+                      {}, {"/stewart/setpoint": good}, window_s=(10.0, 20.0))
+    line = short.problems()[0]
+    assert "10.50 s, 14.00 s: no setpoint had arrived for 300 ms" in line, line
     assert res.to_json()["fit_as_measurement"] is False
     clean = RunResult("bag", {}, 1.0, {"setpoints_received": 100,
                                        "watchdog_trip_times_s": "20.4"},  # in the tail
