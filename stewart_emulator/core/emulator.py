@@ -185,6 +185,11 @@ class InputWait:
         self.gap_since_input_s = 0.0
         self._last_s: float | None = None
 
+    @property
+    def last_call_s(self) -> float:
+        """The clock (s) of the latest call (nan before the first)."""
+        return math.nan if self._last_s is None else self._last_s
+
     def input_arrived(self) -> None:
         """New input arrived (for :attr:`gap_since_input_s`)."""
         self.gap_since_input_s = 0.0
@@ -273,12 +278,12 @@ class Emulator:
         tau, so the sampled input time never jumps.
     max_input_wait_s : a tick whose input (``t - tau``) lies beyond the newest setpoint waits
         for it up to this long behind the clock (a stalled process catches up with exact
-        inputs); counting only the time the emulator runs (a stall of its own, the machine
-        frozen, is not counted: :class:`InputWait`, ``input_wait``).  Input missing for longer is an
-        outage, not a stall: the ticks run on time again, holding the newest value, and the
-        watchdog fades them to neutral (:func:`input_ready_until`).  The default 0.25 s covers the stalls measured on the
-        2-core VMs (a bare sleep loop: 30-55 ms a dozen times in 20 s; the pipeline's
-        executor: up to 170 ms).
+        inputs), counting only the time the emulator runs (a stall of its own, the machine
+        frozen, is not counted: :class:`InputWait`, ``input_wait``).  Input missing for
+        longer is an outage, not a stall: the ticks run on time again, holding the newest
+        value, and the watchdog fades them to neutral (:func:`input_ready_until`).  The
+        default 0.25 s covers the stalls measured on the 2-core VMs (a bare sleep loop:
+        30-55 ms a dozen times in 20 s; the pipeline's executor: up to 170 ms).
     """
 
     def __init__(self, model: Model, rate_hz: float = 500.0, max_substep_s: float = 0.0025,
@@ -294,7 +299,6 @@ class Emulator:
         self.max_input_wait_s = max_input_wait_s
         self.input_wait = InputWait(max_input_wait_s, self.dt_s)
         self._arrived_s: float | None = None  # the clock when the newest setpoint arrived
-        self._call_s = math.nan  # the clock of the current advance_to
         self._trips_seen = 0
         #: (no setpoint for s, own gap s) at each of the latest watchdog trips
         self.trip_evidence: list[tuple[float, float]] = []
@@ -469,7 +473,6 @@ class Emulator:
         waited for ``max_input_wait_s``); returns them in order."""
         if self._t0 is None:
             self.start(now_s)
-        self._call_s = now_s
         due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) - self._k + 1
         if due <= 0:
             return []
@@ -527,7 +530,9 @@ class Emulator:
         the longest the emulator itself had not run since the newest setpoint (its own
         stall)."""
         self._trips_seen = self.watchdog.trips
-        silent = (self._call_s - self._arrived_s) if self._arrived_s is not None else math.nan
+        # the tick runs inside the call input_wait has just seen (advance_to)
+        now = self.input_wait.last_call_s
+        silent = (now - self._arrived_s) if self._arrived_s is not None else math.nan
         self.trip_evidence = (self.trip_evidence + [
             (silent, self.input_wait.gap_since_input_s)])[-Watchdog.KEEP_TRIPS:]
 
@@ -601,8 +606,10 @@ class Emulator:
             # setpoint time (s) at which each of the latest trips found the input missing
             "watchdog_trip_times_s": ",".join(f"{t:.3f}" for t in w.trip_times_s),
             # for each: no setpoint had arrived for (ms), the emulator's longest own gap since
-            "watchdog_trip_silence_ms": ",".join(f"{1e3 * a:.0f}" for a, _ in self.trip_evidence),
-            "watchdog_trip_own_gap_ms": ",".join(f"{1e3 * b:.0f}" for _, b in self.trip_evidence),
+            "watchdog_trip_silence_ms": ",".join(f"{1e3 * a:.0f}"
+                                                 for a, _ in self.trip_evidence),
+            "watchdog_trip_own_gap_ms": ",".join(f"{1e3 * b:.0f}"
+                                                 for _, b in self.trip_evidence),
             "starved_s": round(w.starved_s, 4) if w.armed else 0.0,
             "model_errors": self.stats.model_errors, "model_ramping": int(self._ramp is not None)}
         out.update({f"limited_{k}": v for k, v in sorted(ls.by_reason.items())})

@@ -226,7 +226,7 @@ class VirtualImu:
     def _ready_s(self, t_s: float) -> float:
         """How far the host may step: as far as the platform stream covers, waiting up to
         ``max_input_wait_s`` for it; on time when it is missing longer
-        (:class:`~stewart_emulator.core.emulator.InputWait`: counted again after its own stall)."""
+        (:class:`~stewart_emulator.core.emulator.InputWait`: its own stalls not counted)."""
         latest = self._host.buffer.latest_t_s
         covered = -math.inf if latest is None else latest + self._tau_host
         return min(t_s, self.input_wait.ready_until(t_s, covered))
