@@ -39,7 +39,7 @@ def _plt():
 
 
 def _html_table(rows: Sequence[dict], caption: str) -> str:
-    from stewart_emulator.analysis.report import html_table
+    from stewart_emulator.analysis.page import html_table
 
     return html_table(rows, caption)
 
@@ -224,15 +224,11 @@ def report_current(results: Sequence[RecordingResult], trends: Trends, out_dir: 
 def trend_png(results: Sequence[RecordingResult], trends: Trends, param: str) -> bytes:
     """:func:`plot_trend` drawn into PNG bytes (the report's resolution), its figure closed:
     one figure of the report, drawn wherever there is a free process."""
-    import io
-
-    from stewart_emulator.analysis.report import PNG_DPI
+    from stewart_emulator.analysis.page import png_bytes
 
     fig = plot_trend(results, trends, param)
     try:
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=PNG_DPI)
-        return buf.getvalue()
+        return png_bytes(fig)
     finally:
         _plt().close(fig)
 
@@ -247,7 +243,7 @@ def write_campaign_report(results: Sequence[RecordingResult], trends: Trends,
     out = Path(out_dir)
     if report_current(results, trends, out, title):
         return out / "index.html"
-    from stewart_emulator.analysis.report import write_html
+    from stewart_emulator.analysis.page import write_html
 
     figures = figures or {}
     figs = {f"trend_{p}": figures[p] if p in figures else trend_png(results, trends, p)

@@ -186,12 +186,12 @@ GRID_FIGSIZE, DPI = (3.8, 4.2), 110
 
 
 def _png(fig) -> bytes:
-    import io
+    from stewart_emulator.analysis.page import png_bytes
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
-    plt.close(fig)
-    return buf.getvalue()
+    try:
+        return png_bytes(fig, DPI)
+    finally:
+        plt.close(fig)
 
 
 def _img(d: Path, name: str, fig, cls: str = "") -> str:

@@ -15,9 +15,6 @@ Matplotlib runs on the Agg backend; nothing here opens a window.
 
 from __future__ import annotations
 
-import base64
-import html
-import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -314,68 +311,7 @@ def plot_time(res: AnalysisResult, fig=None, n_periods: int = 2):
 # --- HTML ------------------------------------------------------------------------------------
 
 
-#: Resolution of a report's figures (dots per inch).
-PNG_DPI = 110
-
-
-def _png(fig) -> bytes:
-    if isinstance(fig, (bytes, bytearray)):  # drawn already (PNG_DPI), e.g. by another process
-        return bytes(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=PNG_DPI)
-    pyplot().close(fig)
-    return buf.getvalue()
-
-
-def html_table(rows: Sequence[dict], caption: str = "") -> str:
-    """A plain HTML table from dicts sharing their keys (floats to 4 significant digits)."""
-    if not rows:
-        return ""
-    keys = list(rows[0])
-
-    def fmt(v):
-        if isinstance(v, float):
-            return f"{v:.4g}"
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(fmt(x) for x in v) + "]"
-        return html.escape(str(v))
-
-    head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
-    body = "".join("<tr>" + "".join(f"<td>{fmt(r.get(k, ''))}</td>" for k in keys) + "</tr>"
-                   for r in rows)
-    cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
-    return f"<table>{cap}<tr>{head}</tr>{body}</table>"
-
-
-_CSS = ("body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
-        "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
-        "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
-        "caption{font-weight:bold;text-align:left;padding:4px 0}img{max-width:100%}"
-        ".note{color:#555;font-size:90%}.lead{font-size:105%}")
-
-
-def write_html(out_dir: str | Path, title: str, figures: dict[str, Any],
-               tables: Sequence[str] = (), notes: Sequence[str] = (),
-               lead: Sequence[str] = ()) -> Path:
-    """Write ``index.html`` with the tables and figures (PNG files beside it and embedded;
-    a figure is a matplotlib figure or its PNG bytes); ``lead``: the headline figures, in the
-    terminal's words, above the notes."""
-    d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    parts = [f"<h1>{html.escape(title)}</h1>"]
-    parts += [f"<p class='lead'>{html.escape(n)}</p>" for n in lead]
-    parts += [f"<p class='note'>{html.escape(n)}</p>" for n in notes]
-    parts += list(tables)
-    for name, fig in figures.items():
-        data = _png(fig)
-        (d / f"{name}.png").write_bytes(data)
-        parts.append(f"<h2>{html.escape(name.replace('_', ' '))}</h2><img alt='{name}' "
-                     f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>")
-    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-            f"</title><style>{_CSS}</style></head><body>{''.join(parts)}</body></html>")
-    path = d / "index.html"
-    path.write_text(page)
-    return path
+from stewart_emulator.analysis.page import html_table, write_html  # noqa: E402  (moved there)
 
 
 def lines_table(df: DescribingFunction) -> str:

@@ -100,6 +100,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from stewart_emulator.analysis.page import png_bytes
     from stewart_emulator.core.model import Model
     from stewart_emulator.errors import ConfigError
 
@@ -120,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     for name, title, sig in runs:
         fig = motion_response(model, name, title, sig, args.rate).plot()
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
+        path.write_bytes(png_bytes(fig, 110))
         plt.close(fig)
         prog.step(note=f"wrote {path}")
     prog.finish(f"{len(runs)} figures in {out}")
