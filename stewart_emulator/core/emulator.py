@@ -35,6 +35,7 @@ from typing import Sequence
 import numpy as np
 
 from stewart_emulator.core.effects.delay import lagrange_sample, lagrange_samples
+from stewart_emulator.core.effects.jit import prepare as prepare_kernels
 from stewart_emulator.core.model import Model, ModelStepper
 from stewart_emulator.core.safety import (
     Envelope, Limiter, SafetyConfig, SetpointGuard, Watchdog, smoothstep5)
@@ -306,6 +307,7 @@ class Emulator:
         self.buffer = SetpointBuffer(horizon_s=max(2.0, float(model.delay_s().max()) + 1.0))
         self.stats = EmulatorStats()
         self.model = model
+        prepare_kernels()  # numba imported now, not at a tick (core/effects/jit.py)
         self._stepper = ModelStepper(model, self.h_s)
         self._tau = model.delay_s()
         self._tau_target = self._tau.copy()

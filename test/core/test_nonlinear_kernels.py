@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -107,3 +112,40 @@ def test_compiled_kernel_equals_its_plain_python(case, monkeypatch):
     for c, p in zip(compiled, python, strict=True):
         scale = max(float(np.max(np.abs(p))), 1e-300)
         assert np.max(np.abs(c - p)) <= 1e-12 * scale
+
+
+def _fresh_python(code: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=str(Path(__file__).resolve().parents[2]), env=env)
+
+
+def test_numba_is_imported_on_a_kernels_first_call_and_before_an_emulators_first_tick():
+    """Loading a model does not import numba (0.3 s of every command's start that runs no
+    kernel); the first kernel call does, and compiled kernels calling kernels (hysteresis'
+    column calls its step) are compiled with compiled callees; the real-time emulator imports
+    it as it is made, not at a tick."""
+    first_call = _fresh_python("""
+import sys
+import numpy as np
+from stewart_emulator.core.model import Model
+from stewart_emulator.core.effects import hysteresis, jit
+assert 'numba' not in sys.modules, 'imported with the model'
+assert jit.COMPILED
+out = hysteresis._loop_column(np.linspace(0, 1e-3, 50), 4e-4, 0.5)
+assert 'numba' in sys.modules and np.all(np.isfinite(out))
+from numba.core.registry import CPUDispatcher
+# numba types a callee that is a dispatcher (a _Kernel would be an untyped global name)
+assert isinstance(hysteresis.loop_step, CPUDispatcher)
+assert isinstance(hysteresis._loop_column, CPUDispatcher)
+""")
+    assert first_call.returncode == 0, first_call.stderr
+    emulator = _fresh_python("""
+import sys
+from stewart_emulator.core.model import Model
+from stewart_emulator.core.emulator import Emulator
+assert 'numba' not in sys.modules
+Emulator(Model.load('config/models/mpi_reduced_fb5.yaml'))
+assert 'numba' in sys.modules, 'the emulator did not prepare the kernels'
+""")
+    assert emulator.returncode == 0, emulator.stderr

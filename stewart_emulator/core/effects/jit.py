@@ -2,25 +2,91 @@
 
 The diagnosis simulates a nonlinear candidate hundreds of times on a 1 kHz grid; a Python loop
 over 80,000 samples costs tens of milliseconds, the compiled loop a fraction of one.  ``njit``
-is numba's when it is installed (a dependency of the package) and the identity otherwise, so
-the kernels are plain Python functions that give the same numbers either way (tested).
+compiles with numba when it is installed (a dependency of the package) and leaves the plain
+Python function otherwise, so the kernels give the same numbers either way (tested).
+
+numba is imported on a kernel's first call, not with this module: its import is 0.3 s of the
+0.9 s that ``core.model`` took to import, paid by every process that loads a model and runs no
+kernel (the campaign's command, the CLI's start).  A process that will run kernels imports
+numba up front: the campaign's fork server preloads it, and the real-time emulator calls
+:func:`prepare` as it is made, so that no tick imports it.
 """
 
 from __future__ import annotations
 
-try:  # pragma: no cover - exercised by the import itself
-    from numba import config as _numba_config
-    from numba import njit as _numba_njit
+import functools
+import importlib.util
+import os
 
-    def njit(fn):
-        """Compile ``fn`` with numba (cached on disk, no Python objects)."""
-        return _numba_njit(cache=True, nogil=True)(fn)
 
-    #: Whether the kernels really run compiled (not with ``NUMBA_DISABLE_JIT=1``): where a
-    #: numpy or scipy path exists it is taken instead of a kernel run as plain Python.
-    COMPILED = not _numba_config.DISABLE_JIT
-except ImportError:  # pragma: no cover - numba is a dependency; this is the fallback
-    def njit(fn):
-        return fn
+def _disabled_by_env() -> bool:
+    """``NUMBA_DISABLE_JIT`` as numba reads it (an integer; anything else is numba's default,
+    0).  numba's ``.numba_config.yaml`` is not read here: if it disables the compiler, the
+    kernels run as plain Python (the same numbers, slower)."""
+    try:
+        return bool(int(os.environ.get("NUMBA_DISABLE_JIT", "0") or 0))
+    except ValueError:
+        return False
 
-    COMPILED = False
+
+#: Whether the kernels really run compiled (numba installed, not ``NUMBA_DISABLE_JIT=1``):
+#: where a numpy or scipy path exists it is taken instead of a kernel run as plain Python.
+COMPILED = importlib.util.find_spec("numba") is not None and not _disabled_by_env()
+
+
+#: Every kernel made so far (for :func:`prepare`).
+_KERNELS: list = []
+
+
+class _Kernel:
+    """A function compiled by numba on its first call (cached on disk, no Python objects).
+
+    On that call every kernel named in the function's module is replaced there by its numba
+    dispatcher, so that compiled kernels calling each other see compiled callees, and calls
+    from the same module go to the dispatcher directly; a caller elsewhere that imported the
+    name goes through this object (one Python call more, about 0.1 us)."""
+
+    def __init__(self, fn) -> None:
+        self.py_func = fn
+        self._compiled = None
+        functools.update_wrapper(self, fn)
+        _KERNELS.append(self)
+
+    def __call__(self, *args):
+        fn = self._compiled
+        if fn is None:
+            fn = _dispatcher(self)
+        return fn(*args)
+
+
+def _dispatcher(kernel: _Kernel):
+    if kernel._compiled is None:
+        try:
+            from numba import njit as numba_njit
+
+            kernel._compiled = numba_njit(cache=True, nogil=True)(kernel.py_func)
+        except ImportError:  # pragma: no cover - numba is a dependency; the fallback
+            kernel._compiled = kernel.py_func
+        _resolve(kernel.py_func.__globals__)
+    return kernel._compiled
+
+
+def _resolve(namespace: dict) -> None:
+    """Every :class:`_Kernel` in a module's namespace replaced by its dispatcher."""
+    for name, obj in list(namespace.items()):
+        if isinstance(obj, _Kernel):
+            namespace[name] = _dispatcher(obj)
+
+
+def prepare() -> None:
+    """Import numba now and make the dispatcher of every kernel imported so far (their first
+    calls then only load the compiled code from numba's cache, as before): for a real-time
+    loop, before its first tick.  Nothing when the compiler is off."""
+    for kernel in list(_KERNELS):
+        _dispatcher(kernel)
+
+
+def njit(fn):
+    """``fn`` compiled with numba on its first call (:class:`_Kernel`); ``fn`` itself when
+    the compiler is off or numba is not installed."""
+    return _Kernel(fn) if COMPILED else fn
