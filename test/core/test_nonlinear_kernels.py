@@ -147,5 +147,8 @@ from stewart_emulator.core.emulator import Emulator
 assert 'numba' not in sys.modules
 Emulator(Model.load('config/models/mpi_reduced_fb5.yaml'))
 assert 'numba' in sys.modules, 'the emulator did not prepare the kernels'
+from numba.core.registry import CPUDispatcher
+from stewart_emulator.core.effects import full_dynamics
+assert isinstance(full_dynamics.step_kernel, CPUDispatcher)  # imported by name: resolved too
 """)
     assert emulator.returncode == 0, emulator.stderr

@@ -79,11 +79,17 @@ def _resolve(namespace: dict) -> None:
 
 
 def prepare() -> None:
-    """Import numba now and make the dispatcher of every kernel imported so far (their first
-    calls then only load the compiled code from numba's cache, as before): for a real-time
-    loop, before its first tick.  Nothing when the compiler is off."""
+    """Import numba now and make the dispatcher of every kernel imported so far, in every
+    module of the package that names it (their first calls then only load the compiled code
+    from numba's cache, as before, and no call goes through a :class:`_Kernel`): for a
+    real-time loop, before its first tick.  Nothing when the compiler is off."""
+    import sys
+
     for kernel in list(_KERNELS):
         _dispatcher(kernel)
+    for name, module in list(sys.modules.items()):  # a kernel imported by name elsewhere:
+        if name.startswith("stewart_emulator.") and module is not None:  # no wrapper per call
+            _resolve(vars(module))
 
 
 def njit(fn):
