@@ -1,10 +1,10 @@
 """``stewart-emulator campaign BAGS... --model M.yaml --out DIR``: analyse and diagnose every
-recording of a campaign in parallel on Dask, and report the trends.
+recording of a campaign in parallel, and report the trends.
 
 Each recording (bags, directories of bags, glob patterns) is analysed as ``analyse`` does and
-diagnosed as ``diagnose`` does (:mod:`stewart_emulator.analysis.campaign`), on a
-``dask.distributed`` ``LocalCluster`` of ``--workers`` processes, or on the cluster whose
-scheduler is at ``--scheduler ADDRESS`` (its workers must see the bags' paths).  Out, in DIR:
+diagnosed as ``diagnose`` does (:mod:`stewart_emulator.analysis.campaign`), on ``--workers``
+local processes (:class:`_Local`), or on the ``dask.distributed`` cluster whose scheduler is at
+``--scheduler ADDRESS`` (its workers must see the bags' paths).  Out, in DIR:
 
 * ``campaign.parquet`` and ``campaign.csv``: one row per recording in date order, its fitted
   parameters with 95 % intervals, its verdict; a recording that failed is a row with its error;
@@ -14,17 +14,16 @@ scheduler is at ``--scheduler ADDRESS`` (its workers must see the bags' paths). 
 * ``cache/``: one result per (bag content, model, options); a rerun reuses them.
 
 The local workers start while this process reads the model and the bags, forked from one
-fork server that has imported Dask and the package once (:func:`start_fork_server`); the
-newest recordings go first (where a campaign has changed, the diagnosis works longest); the
-table and the report are written by the warm workers, so this process never imports pandas
-or matplotlib for them.  ``--json`` adds where the time went (``timing``).
+fork server that has imported the package's analysis once (:func:`start_fork_server`); the
+newest recordings go first (where a campaign has changed, the diagnosis works longest); this
+process writes the table and the report, with pandas and matplotlib imported in a thread
+while the workers start.  ``--json`` adds where the time went (``timing``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import logging
 import math
 import os
 import sys
@@ -36,8 +35,9 @@ from pathlib import Path
 from stewart_emulator.core.dofs import DOFS
 
 COMMAND = "campaign"
-HELP = ("analyse and diagnose every recording of a campaign in parallel (Dask): one table of "
-        "fitted parameters with 95% intervals and verdicts, and an HTML report of the trends")
+HELP = ("analyse and diagnose every recording of a campaign in parallel (local processes or "
+        "a Dask cluster): one table of fitted parameters with 95% intervals and verdicts, and "
+        "an HTML report of the trends")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -57,7 +57,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="how a rate or acceleration output reads the motion (as in diagnose)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N", help="worker "
-                       "processes of the local Dask cluster (default: the CPU count)")
+                       "processes on this machine (default: the CPU count)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="the scheduler of a running "
                        "Dask cluster (tcp://host:8786) instead of a local one")
     p.add_argument("--reference", type=int, default=3, metavar="K", help="recordings (first "
@@ -73,7 +73,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def process_recording(recording: str, model_doc: dict, options: dict, content_hash: str = "",
                       start_ns: int | None = None) -> dict:
     """Analyse and diagnose one bag; the :class:`RecordingResult` as JSON, an error row when
-    it cannot be analysed.  Runs on a Dask worker (or in-process): everything it needs is in
+    it cannot be analysed.  Runs on a worker (or in-process): everything it needs is in
     its arguments."""
     from stewart_emulator.analysis.campaign import CampaignOptions, analyse_recording, failed
     from stewart_emulator.cli.analyse import load_signals
@@ -99,10 +99,10 @@ def process_recording(recording: str, model_doc: dict, options: dict, content_ha
 
 
 def warm_for_outputs() -> None:
-    """Import what the table and the report need (pandas, matplotlib): on the workers, queued
-    behind every recording, so a worker runs it when the recordings are all taken -- in the
-    time it would wait for the last one -- and draws at once after; in this process, in a
-    thread while fewer workers than cores analyse."""
+    """Import what the table and the report need (pandas, matplotlib): in a thread of this
+    process, started with the workers -- most of it while the fork server still imports and
+    this process's own reading is done -- so that the outputs are written at once after the
+    last recording, by this process (the workers never import either)."""
     import pandas  # noqa: F401  (imported for the table's writer)
 
     from stewart_emulator.analysis.report import pyplot
@@ -122,10 +122,11 @@ def _timed(recording: str, *args) -> dict:
 
 
 #: What a worker imports to analyse a recording: imported once, into the fork server the
-#: local workers are forked from.  Not matplotlib nor pandas, which only the report and the
-#: table need (0.3 s and 0.25 s on the start's critical path): a worker imports them in
-#: :func:`warm_for_outputs` when it has no recording left to take.
-WORKER_MODULES = ("distributed", "stewart_emulator.cli.campaign",
+#: local workers are forked from (numba too: the kernels import it only on their first call,
+#: :mod:`~stewart_emulator.core.effects.jit`).  Not matplotlib nor pandas, which only the
+#: report and the table need (0.4 s and 0.3 s on the start's critical path): this process
+#: writes those (:func:`warm_for_outputs`).
+WORKER_MODULES = ("numba", "stewart_emulator.cli.campaign",
                   "stewart_emulator.analysis.campaign", "stewart_emulator.analysis.campaign_report",
                   "stewart_emulator.analysis.report", "stewart_emulator.analysis.diagnosis",
                   "stewart_emulator.analysis.spectral", "stewart_emulator.cli.analyse",
@@ -133,44 +134,28 @@ WORKER_MODULES = ("distributed", "stewart_emulator.cli.campaign",
                   "stewart_emulator.io.cdr", "stewart_emulator.io.mcap_scan",
                   "stewart_emulator.io.raw", "stewart_emulator.io.source",
                   "stewart_emulator.io.truncation")
-#: Dask's settings for the local workers: forked from the fork server; no statistical
-#: profiler (a stack sample every 10 ms, under the GIL, cost a heavy recording 25-50 % more
-#: CPU: 5.4-5.5 s against 3.6-4.4 s measured on one worker).
-LOCAL_CONFIG = {"distributed.worker.multiprocessing-method": "forkserver",
-                "distributed.worker.profile.enabled": False}
 
 
-#: A worker's environment when Dask's configuration is not loaded yet: its defaults
-#: (``distributed.nanny.pre-spawn-environ``): one thread per BLAS, as one task thread per
-#: worker, and glibc's trim threshold.
+#: A local worker's environment, Dask's for its workers (``distributed.nanny.pre-spawn-environ``):
+#: one thread per BLAS, as one task at a time per worker, and glibc's trim threshold.  Without
+#: it numpy's and scipy's OpenBLAS each ran a thread server that spun beside every worker (4
+#: CPU-s of 18 in a 12-day campaign on one worker, taken from the other worker on two).
 WORKER_ENV = {"MALLOC_TRIM_THRESHOLD_": "65536", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "OPENBLAS_NUM_THREADS": "1"}
 
 
 def start_fork_server() -> None:
     """Start (once per process) the fork server the local workers are forked from, with
-    :data:`WORKER_MODULES` preloaded and the environment Dask gives a worker (one BLAS thread
-    each: the server imports numpy, so the setting must be there before it does).  A worker is
-    then a fork of a process that has imported everything: no worker imports the package, and
-    this process need not have imported it either -- the server imports while this one reads
-    the model and the bags."""
+    :data:`WORKER_MODULES` preloaded and :data:`WORKER_ENV` (the server imports numpy, so the
+    setting must be there before it does).  A worker is then a fork of a process that has
+    imported everything: no worker imports the package, and this process need not have
+    imported it either -- the server imports while this one reads the model and the bags."""
     import multiprocessing
     from multiprocessing import forkserver
 
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_MODULES))
-    # Dask's own settings are registered only when ``distributed`` is imported, which this
-    # process has not done yet (nor ``dask.config``: 0.17 s before the server could start):
-    # without the defaults here the server's numpy and scipy each started an OpenBLAS thread
-    # that spun beside every worker (4 CPU-s of 18 in a 12-day campaign on one worker, taken
-    # from the other worker on two).  A configuration loaded already (a user's) has its say.
-    env = dict(WORKER_ENV)
-    if "distributed" in sys.modules:
-        import dask.config
-
-        env.update({k: str(v) for k, v in (dask.config.get(
-            "distributed.nanny.pre-spawn-environ", None) or {}).items()})
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
     try:
         forkserver.ensure_running()
     finally:
@@ -225,7 +210,7 @@ def _identify(recording: str) -> tuple[str, int | None, str]:
 
 
 class _Serial:
-    """In-process execution with the interface the campaign uses of a Dask client."""
+    """In-process execution with the interface the campaign uses of its workers."""
 
     def run(self, jobs, on_done) -> None:
         for i, args in jobs:
@@ -236,73 +221,215 @@ class _Serial:
 
 
 class _Dask:
-    """A ``dask.distributed`` client: a LocalCluster of ``workers`` processes, or the cluster
-    at ``scheduler``."""
+    """A ``dask.distributed`` client of the cluster whose scheduler is at ``scheduler``."""
 
-    def __init__(self, workers: int | None, scheduler: str | None, warm: bool = True) -> None:
-        from dask.distributed import Client, LocalCluster
+    def __init__(self, scheduler: str) -> None:
+        from dask.distributed import Client
 
         from stewart_emulator.errors import ConfigError
 
-        self.cluster, self.warm = None, warm
-        if scheduler:
-            try:
-                self.client = Client(scheduler, timeout="5s")
-            except (OSError, TimeoutError) as err:
-                raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({err})") \
-                    from err
-        else:
-            import dask.config
-
-            start_fork_server()
-            with dask.config.set(LOCAL_CONFIG):
-                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None,
-                                            silence_logs=logging.ERROR)
-            self.client = Client(self.cluster)
+        try:
+            self.client = Client(scheduler, timeout="5s")
+        except (OSError, TimeoutError) as err:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({err})") \
+                from err
 
     def run(self, jobs, on_done) -> None:
         from dask.distributed import as_completed
-
-        from stewart_emulator.analysis.campaign import failed
 
         futures = {}
         for k, (i, args) in enumerate(jobs):  # in the order given, whichever worker is free
             fut = self.client.submit(_timed, *args, pure=False, priority=len(jobs) - k,
                                      key=f"recording-{i}-{os.getpid()}-{time.time_ns()}")
             futures[fut] = (i, args)
-        for k in range(self.n_workers() if self.warm else 0):  # behind the recordings
-            self.client.submit(warm_for_outputs, pure=False, priority=-1,
-                               key=f"warm-{k}-{os.getpid()}-{time.time_ns()}")
         for fut in as_completed(list(futures)):
             i, args = futures[fut]
             try:
                 doc = fut.result()
             except Exception as err:  # noqa: BLE001  (a lost worker: that row, not the rest)
-                rec = args[0]
-                doc = failed(rec, Path(rec).name or rec, f"worker failed: "
-                             f"{type(err).__name__}: {err}", args[3], args[4]).to_json()
-                doc["_transient"] = True
+                doc = _lost(args, f"{type(err).__name__}: {err}")
             on_done(i, doc)
-
-    def n_workers(self) -> int:
-        """Workers the cluster has now (at least one)."""
-        return max(1, len(self.client.scheduler_info().get("workers", {})))
-
-    @property
-    def local(self) -> bool:
-        """The workers share this machine's files (a LocalCluster)."""
-        return self.cluster is not None
-
-    def call_all(self, calls) -> list:
-        """``[fn(*args) for fn, args in calls]``, at once on the workers."""
-        futs = [self.client.submit(fn, *args, pure=False) for fn, args in calls]
-        return self.client.gather(futs)
 
     def close(self) -> None:
         self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+
+
+def _lost(args: tuple, why: str) -> dict:
+    """The row of a recording whose worker was lost (not cached: a rerun computes it)."""
+    from stewart_emulator.analysis.campaign import failed
+
+    rec = args[0]
+    doc = failed(rec, Path(rec).name or rec, f"worker failed: {why}", args[3],
+                 args[4]).to_json()
+    doc["_transient"] = True
+    return doc
+
+
+def _serve(conn) -> None:
+    """A local worker's loop: ``(function, args)`` in, ``("ok", result)`` or ``("err",
+    exception)`` out, until None or the command's end of the pipe closes.  ^C goes to the
+    command, which closes the workers."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        fn, args = task
+        try:
+            reply = ("ok", fn(*args))
+        except BaseException as err:  # noqa: BLE001  (the command decides what it means)
+            reply = ("err", err)
+        try:
+            conn.send(reply)
+        except Exception as err:  # noqa: BLE001  (an exception or a result that won't pickle)
+            conn.send(("err", RuntimeError(f"{type(err).__name__}: {err}")))
+
+
+class _Local:
+    """``workers`` processes on this machine, forked from the fork server
+    (:func:`start_fork_server`: everything a recording needs imported once, before the first
+    fork), each given one task at a time over a pipe of its own.
+
+    Started in well under a second after the server's imports -- a Dask ``LocalCluster`` took
+    0.6-1.5 s more here (its scheduler, a nanny per worker and each worker's own start, with
+    ``distributed`` imported in this process and in the server), the largest part of a small
+    campaign's fixed cost.  A worker that dies (killed, out of memory, a crash in compiled
+    code) loses the recording it had, as a row that says so (not cached), and another is
+    forked in its place; the rest go on."""
+
+    def __init__(self, workers: int) -> None:
+        import multiprocessing
+
+        start_fork_server()
+        self._ctx = multiprocessing.get_context("forkserver")
+        self.lost, self.broken = 0, ""  # workers lost; why none could be forked, if so
+        self._pool: list = []
+        self._doing: dict = {}  # a busy worker -> its task's tag
+        for _ in range(workers):
+            self._pool.append(self._fork())
+
+    def _fork(self):
+        here, there = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_serve, args=(there,), daemon=True,
+                                 name="campaign-worker")
+        proc.start()
+        there.close()
+        return _Worker(proc, here)
+
+    def n_workers(self) -> int:
+        return len(self._pool)
+
+    def _give(self, worker, tag, fn, args) -> None:
+        worker.conn.send((fn, args))
+        self._doing[worker] = tag
+
+    def _next(self) -> list:
+        """Wait for at least one busy worker to answer or die: ``[(worker, tag, ok, value)]``
+        (a dead worker: ok None, value its exit code), each freed (a dead one replaced)."""
+        from multiprocessing.connection import wait
+
+        waits = {}
+        for w in self._doing:
+            waits[w.conn] = w
+            waits[w.proc.sentinel] = w
+        out, seen = [], set()
+        for ready in wait(list(waits)):
+            w = waits[ready]
+            if w in seen:
+                continue
+            seen.add(w)
+            tag = self._doing.pop(w)
+            try:
+                kind, value = w.conn.recv()
+                out.append((w, tag, kind == "ok", value))
+            except (EOFError, OSError):  # died with the task
+                w.proc.join(1.0)
+                out.append((w, tag, None, w.proc.exitcode))
+                self._replace(w)
+        return out
+
+    def _replace(self, dead) -> None:
+        self.lost += 1
+        dead.conn.close()
+        i = self._pool.index(dead)
+        try:
+            self._pool[i] = self._fork()
+        except Exception as err:  # noqa: BLE001  (no fork server left: go on with the others)
+            del self._pool[i]
+            self.broken = f"no worker process could be started ({type(err).__name__}: {err})"
+
+    def busy(self) -> dict:
+        """``{recording's index: pid}`` of the recordings being analysed now."""
+        return {tag[0]: w.proc.pid for w, tag in self._doing.items()}
+
+    def _idle(self) -> list:
+        """The workers without a task (one that died idle is replaced first)."""
+        for w in [w for w in self._pool if w not in self._doing and not w.proc.is_alive()]:
+            w.proc.join(0)
+            self._replace(w)
+        return [w for w in self._pool if w not in self._doing]
+
+    def run(self, jobs, on_done) -> None:
+        pending = list(reversed(jobs))  # popped from the end: in the order given
+        left = len(jobs)
+        while left:
+            for w in self._idle():
+                if pending:
+                    i, args = pending.pop()
+                    try:
+                        self._give(w, (i, args), _timed, args)
+                    except OSError:  # it died idle just now: the next one takes the job
+                        pending.append((i, args))
+                        self._replace(w)
+            if not self._pool:  # every worker lost and none could be forked: say so per row
+                while pending:
+                    i, args = pending.pop()
+                    left -= 1
+                    on_done(i, _lost(args, self.broken))
+                continue
+            for _w, (i, args), ok, value in self._next():
+                if ok is None:
+                    doc = _lost(args, f"its process ended (exit code {value}) while it "
+                                      f"analysed this recording")
+                elif ok:
+                    doc = value
+                else:
+                    doc = _lost(args, f"{type(value).__name__}: {value}")
+                left -= 1
+                on_done(i, doc)
+
+    def close(self) -> None:
+        """Stop the workers: an idle one when it reads the end, one still busy (^C, an error
+        in this process) at once."""
+        for w in self._pool:
+            try:
+                if w in self._doing:
+                    w.proc.terminate()
+                else:
+                    w.conn.send(None)
+            except OSError:
+                pass
+        for w in self._pool:
+            w.proc.join(2.0)
+            if w.proc.is_alive():
+                w.proc.terminate()
+                w.proc.join(1.0)
+            w.conn.close()
+        self._pool, self._doing = [], {}
+
+
+class _Worker:
+    """A local worker: its process and the command's end of its pipe (hashable by identity)."""
+
+    __slots__ = ("proc", "conn")
+
+    def __init__(self, proc, conn) -> None:
+        self.proc, self.conn = proc, conn
 
 
 class _Ahead:
@@ -459,27 +586,13 @@ def _computes(args: argparse.Namespace, out: Path) -> bool:
     return args.no_cache or not any((out / "cache").glob("*.json"))
 
 
-def write_outputs(results: list, tr, out: Path, title: str, pool=None) -> tuple:
-    """The table (:func:`write_table`) and the report, on the local workers when ``pool`` has
-    them (warm, all at once: the table, each figure, then the page), else here; nothing of
-    the report when it is current (the same rows, trends and title)."""
-    from stewart_emulator.analysis.campaign_report import (report_current, trend_png,
-                                                           write_campaign_report)
+def write_outputs(results: list, tr, out: Path, title: str) -> tuple:
+    """The table (:func:`write_table`) and the report; nothing of the report when it is
+    current (the same rows, trends and title)."""
+    from stewart_emulator.analysis.campaign_report import write_campaign_report
 
-    where = out.absolute()  # a worker's directory need not be this one's
-    draw = not report_current(results, tr, where / "report", title)
-    ex = pool.get() if pool is not None and pool.started else None
-    if ex is not None and getattr(ex, "local", False):
-        params = list(tr.references) if draw else []
-        done = ex.call_all([(write_table, (results, tr.order, where))]
-                           + [(trend_png, (results, tr, p)) for p in params])
-        if draw:
-            ex.call_all([(write_campaign_report, (results, tr, where / "report", title,
-                                                  dict(zip(params, done[1:]))))])
-    else:
-        write_table(results, tr.order, where)
-        if draw:
-            write_campaign_report(results, tr, where / "report", title)
+    write_table(results, tr.order, out)
+    write_campaign_report(results, tr, out / "report", title)
     return out / "campaign.parquet", out / "campaign.csv", out / "report" / "index.html"
 
 
@@ -488,23 +601,19 @@ def run(args: argparse.Namespace) -> int:
     _check(args)
     out = Path(args.out)
     workers = args.workers or os.cpu_count() or 1
-    # fewer local workers than cores: this process has a core to itself while they analyse,
-    # so it imports for the outputs meanwhile and writes them (no worker waits on it)
-    spare = args.scheduler is None and workers < (os.cpu_count() or 1)
-    pool = _Ahead(lambda: _Dask(workers, args.scheduler, warm=not spare))
+    pool = _Ahead(lambda: _Dask(args.scheduler) if args.scheduler else _Local(workers))
     if args.scheduler is None and _computes(args, out):
         start_fork_server()  # imports for the workers while this process reads (below)
         pool.start()
     try:
-        return _run(args, out, workers, pool, t0, spare)
+        return _run(args, out, workers, pool, t0)
     finally:
         pool.close()
         if pool.started and args.scheduler is None:
             stop_fork_server()
 
 
-def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: float,
-         spare: bool = False) -> int:
+def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: float) -> int:
     from stewart_emulator.analysis.campaign import CampaignOptions, trends
     from stewart_emulator.analysis.campaign_report import summary_lines
     from stewart_emulator.cli.paths import write_json
@@ -521,8 +630,9 @@ def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: fl
     where = args.scheduler or f"{workers} local worker(s)"
     prog.message(f"campaign: {len(recordings)} recording(s) on {where}")
     timing: dict = {}
+    # this process writes the outputs: what they need is imported while the workers start
     warm = threading.Thread(target=warm_for_outputs, name="campaign-warm", daemon=True)
-    if spare and pool.started:
+    if pool.started:
         warm.start()
     results = run_campaign(recordings, model, options, out, executor=pool,
                            use_cache=not args.no_cache, progress=prog, close_executor=False,
@@ -535,7 +645,7 @@ def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: fl
     if warm.is_alive():
         warm.join()
     pq, csv, report = write_outputs(results, tr, out, f"campaign: {len(results)} recordings "
-                                    f"against {model.name}", None if spare else pool)
+                                    f"against {model.name}")
     for line in summary_lines(results, tr):
         print(line, file=sys.stderr)
     print(f"table {pq} ({csv.name})\nreport {report}", file=sys.stderr)

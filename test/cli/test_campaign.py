@@ -1,6 +1,6 @@
 """``stewart-emulator campaign`` on a generated campaign of daily heave checks
 (test/campaign_cases/generate.py: the delay creeps up from day 4, a 6 Hz mode appears on
-day 6), on a real two-worker Dask LocalCluster:
+day 6), on two real local worker processes (and a Dask cluster for ``--scheduler``):
 
 * the first recording outside the delay's reference is day 4, and the diagnosis names the
   delay there; the first to name a resonance is day 6;
@@ -220,6 +220,52 @@ def test_the_newest_recordings_go_first_and_timing_stays_out_of_the_rows(checks,
     assert not any(k.startswith("_") for r in rows for k in r.to_json())
 
 
+@pytest.mark.slow
+def test_a_local_worker_that_dies_loses_its_recording_only(checks, tmp_path):
+    """A worker killed while it analyses (here one stuck reading a FIFO, as on a hung network
+    file system; SIGKILL, as the out-of-memory killer sends) is a row that says so, marked
+    transient (a rerun computes it, not the cache); another worker is forked in its place and
+    every other recording is analysed.  A task that fails in the worker outside the
+    recording's own error handling is a row with its error too."""
+    import os
+    import signal
+
+    from stewart_emulator.cli.campaign import _Local
+
+    d, days, bags, _ = checks
+    stuck = tmp_path / "stuck"
+    stuck.mkdir()
+    os.mkfifo(stuck / "x.mcap")  # opening it for reading blocks: no writer ever comes
+    model = Model.load(d / "site" / "nominal.yaml").to_dict()
+    opts = CampaignOptions().key()
+    jobs = [(0, (str(stuck), model, opts, "h0", None))] + [
+        (k, (str(bags[k]), model, opts, f"h{k}", None)) for k in (1, 2)] + [
+        (3, (str(bags[3]), model, opts, "h3", None, "an argument too many"))]
+    pool = _Local(2)
+    docs, killed = {}, []
+
+    def done(i, doc):
+        docs[i] = doc
+        if not killed:  # recording 0 is still stuck: the other worker finished one
+            killed.append(pool.busy()[0])
+            os.kill(killed[0], signal.SIGKILL)
+
+    try:
+        pool.run(jobs, done)
+        assert sorted(docs) == [0, 1, 2, 3]
+        assert docs[0]["status"] == "error" and docs[0]["_transient"] is True
+        assert "exit code -9" in docs[0]["error"] and docs[0]["error"].startswith(
+            "worker failed")
+        assert docs[1]["status"] == docs[2]["status"] == "ok"
+        assert docs[3]["status"] == "error" and "TypeError" in docs[3]["error"]
+        assert pool.lost == 1 and pool.n_workers() == 2 and pool.busy() == {}
+        pids = [w.proc.pid for w in pool._pool]
+        assert killed[0] not in pids
+    finally:
+        pool.close()
+    assert not any(os.path.exists(f"/proc/{pid}") for pid in pids)
+
+
 def test_the_fork_server_stops_at_once_and_starts_again():
     """The command stops the fork server it started (its own teardown held the command's
     stdout and stderr for about 0.8 s after the command ended); a later campaign in the same
@@ -250,8 +296,8 @@ def test_the_fork_server_stops_at_once_and_starts_again():
 
 
 def test_the_worker_environment_is_dasks_default():
-    """The fork server starts before Dask's configuration is loaded, with a copy of its
-    worker environment: the copy must not drift from Dask's."""
+    """The local workers get the environment Dask gives its workers (one BLAS thread): the
+    copy must not drift from Dask's."""
     import dask.config
     import distributed  # noqa: F401  (registers Dask's distributed configuration)
 
