@@ -286,8 +286,13 @@ def _serve(conn) -> None:
             reply = ("err", err)
         try:
             conn.send(reply)
+        except OSError:  # the command's end is gone: nothing to report to
+            return
         except Exception as err:  # noqa: BLE001  (an exception or a result that won't pickle)
-            conn.send(("err", RuntimeError(f"{type(err).__name__}: {err}")))
+            try:
+                conn.send(("err", RuntimeError(f"{type(err).__name__}: {err}")))
+            except OSError:
+                return
 
 
 class _Local:
@@ -310,10 +315,15 @@ class _Local:
         self.lost, self.broken = 0, ""  # workers lost; why none could be forked, if so
         self._pool: list = []
         self._doing: dict = {}  # a busy worker -> its task's tag
-        for _ in range(workers):
-            self._pool.append(self._fork())
+        try:
+            for _ in range(workers):
+                self._pool.append(self._fork())
+        except BaseException:
+            self.close()
+            raise
 
     def _fork(self):
+        start_fork_server()  # a server that died is started again with WORKER_ENV, not bare
         here, there = self._ctx.Pipe()
         proc = self._ctx.Process(target=_serve, args=(there,), daemon=True,
                                  name="campaign-worker")
@@ -351,11 +361,16 @@ class _Local:
                 w.proc.join(1.0)
                 out.append((w, tag, None, w.proc.exitcode))
                 self._replace(w)
+            except Exception as err:  # noqa: BLE001  (a reply that will not unpickle here)
+                out.append((w, tag, False, err))
         return out
 
     def _replace(self, dead) -> None:
         self.lost += 1
         dead.conn.close()
+        dead.proc.join(0)
+        if not dead.proc.is_alive():
+            dead.proc.close()
         i = self._pool.index(dead)
         try:
             self._pool[i] = self._fork()
@@ -377,20 +392,30 @@ class _Local:
     def run(self, jobs, on_done) -> None:
         pending = list(reversed(jobs))  # popped from the end: in the order given
         left = len(jobs)
+        refused: dict = {}  # job -> how many workers died before it reached them
         while left:
             for w in self._idle():
-                if pending:
-                    i, args = pending.pop()
-                    try:
-                        self._give(w, (i, args), _timed, args)
-                    except OSError:  # it died idle just now: the next one takes the job
+                if not pending:
+                    break
+                i, args = pending.pop()
+                try:
+                    self._give(w, (i, args), _timed, args)
+                except OSError:  # it died idle just now: a new one takes the job
+                    self._replace(w)
+                    refused[i] = refused.get(i, 0) + 1
+                    if refused[i] < 3:
                         pending.append((i, args))
-                        self._replace(w)
+                    else:
+                        left -= 1
+                        on_done(i, _lost(args, self.broken or "three worker processes "
+                                                              "ended before it reached them"))
             if not self._pool:  # every worker lost and none could be forked: say so per row
                 while pending:
                     i, args = pending.pop()
                     left -= 1
                     on_done(i, _lost(args, self.broken))
+                continue
+            if not self._doing:  # every send failed this round: the new workers take them
                 continue
             for _w, (i, args), ok, value in self._next():
                 if ok is None:
@@ -417,9 +442,11 @@ class _Local:
         for w in self._pool:
             w.proc.join(2.0)
             if w.proc.is_alive():
-                w.proc.terminate()
+                w.proc.kill()
                 w.proc.join(1.0)
             w.conn.close()
+            if not w.proc.is_alive():
+                w.proc.close()
         self._pool, self._doing = [], {}
 
 
@@ -437,14 +464,17 @@ class _Ahead:
     it is needed -- the workers start while this process reads the model and the bags -- or
     on first use.  :meth:`close` closes it if it was made."""
 
-    def __init__(self, factory) -> None:
+    def __init__(self, factory, on_start=None) -> None:
         self._factory, self._thread, self._made, self._err = factory, None, None, None
+        self.on_start = on_start  # called once, as the executor starts to be made
 
     def start(self) -> "_Ahead":
         if self._thread is None:
             self._thread = threading.Thread(target=self._make, name="campaign-workers",
                                             daemon=True)
             self._thread.start()
+            if self.on_start is not None:
+                self.on_start()
         return self
 
     def _make(self) -> None:
@@ -542,7 +572,7 @@ def run_campaign(recordings: list[str], model, options, out_dir: str | Path, *,
     if jobs:
         if executor is None:
             executor = _Serial()
-        elif callable(executor):  # a factory: the cluster starts only when there is work
+        elif callable(executor):  # a factory: the workers start only when there is work
             executor = executor()
         try:
             executor.run(newest_first(jobs), done)
@@ -630,10 +660,14 @@ def _run(args: argparse.Namespace, out: Path, workers: int, pool: _Ahead, t0: fl
     where = args.scheduler or f"{workers} local worker(s)"
     prog.message(f"campaign: {len(recordings)} recording(s) on {where}")
     timing: dict = {}
-    # this process writes the outputs: what they need is imported while the workers start
+    # this process writes the outputs: what they need is imported as the workers start (now,
+    # or at the first recording the cache lacks; a rerun with nothing to compute needs no
+    # figure unless its report is out of date)
     warm = threading.Thread(target=warm_for_outputs, name="campaign-warm", daemon=True)
     if pool.started:
         warm.start()
+    else:
+        pool.on_start = warm.start
     results = run_campaign(recordings, model, options, out, executor=pool,
                            use_cache=not args.no_cache, progress=prog, close_executor=False,
                            timing=timing)
