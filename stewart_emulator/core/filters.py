@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from stewart_emulator.core.effects.jit import COMPILED, njit
+from stewart_emulator.core.effects import jit
+from stewart_emulator.core.effects.jit import njit
 
 
 @njit
@@ -48,7 +49,7 @@ def lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
     bb, aa = np.zeros(m), np.zeros(m)
     bb[:b.shape[0]], aa[:a.shape[0]] = b / a[0], a / a[0]
     x = np.asarray(x, dtype=float)
-    if not COMPILED:  # the kernel as plain Python loops per sample: scipy's C loop instead
+    if not jit.COMPILED:  # the kernel as plain Python loops per sample: scipy's C loop instead
         from scipy import signal
 
         return signal.lfilter(bb, aa, x, axis=0)

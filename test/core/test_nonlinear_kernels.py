@@ -152,3 +152,29 @@ from stewart_emulator.core.effects import full_dynamics
 assert isinstance(full_dynamics.step_kernel, CPUDispatcher)  # imported by name: resolved too
 """)
     assert emulator.returncode == 0, emulator.stderr
+
+
+def test_a_numba_that_cannot_run_turns_the_compiled_paths_off_with_a_warning():
+    """numba present but not importable (a version clash) is found on the first kernel call:
+    a warning, that call runs the plain Python kernel, and from then on ``jit.COMPILED`` is
+    False so the numpy and scipy paths are taken -- the same numbers either way."""
+    broken = _fresh_python("""
+import sys, warnings
+import numpy as np
+from scipy import signal
+from stewart_emulator.core import filters
+from stewart_emulator.core.effects import jit
+assert jit.COMPILED
+sys.modules['numba'] = None  # import numba now raises ImportError
+x = np.random.default_rng(1).standard_normal((400, 2))
+b, a = [0.2, 0.1], [1.0, -0.6]
+with warnings.catch_warnings(record=True) as seen:
+    warnings.simplefilter('always')
+    first = filters.lfilter(b, a, x)
+assert any('cannot be imported' in str(w.message) for w in seen), seen
+assert jit.COMPILED is False
+want = signal.lfilter(b, a, x, axis=0)
+assert np.allclose(first, want, rtol=0, atol=1e-12)
+assert np.allclose(filters.lfilter(b, a, x), want, rtol=0, atol=1e-12)
+""")
+    assert broken.returncode == 0, broken.stderr

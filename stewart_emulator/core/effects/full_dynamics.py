@@ -50,7 +50,7 @@ from stewart_emulator.core.dynamics import RigidBody
 from stewart_emulator.core.effects.full_dynamics_kernel import (DR_MAX, DT, DV_MAX, G, H, KD,
                                                                 KP, KS, M, M_ACT, N_SUB, V_MAX,
                                                                 simulate_kernel, step_kernel)
-from stewart_emulator.core.effects.jit import COMPILED
+from stewart_emulator.core.effects import jit
 from stewart_emulator.core.frames import euler_to_matrix_scalar
 from stewart_emulator.core.geometry import (MPI_PARAMS, ControlParams, InertialParams, Limits,
                                             PlatformParams, mpi_params)
@@ -325,7 +325,7 @@ class FullDynamicsState(BlockState):
         self.zdot = self.plant.rhs(self.z, ref0, np.zeros(6))
         self.saturation_events = 0
         self._consts = _kernel_constants(self)
-        if COMPILED:
+        if jit.COMPILED:
             self._warm_kernel()
 
     def _warm_kernel(self) -> None:
@@ -350,7 +350,7 @@ class FullDynamicsState(BlockState):
         """One tick, compiled (:mod:`~stewart_emulator.core.effects.full_dynamics_kernel`;
         the same arithmetic as :meth:`step_reference`, which runs instead when numba's
         compiler is off: faster than the kernel as plain Python)."""
-        if not COMPILED:
+        if not jit.COMPILED:
             return self.step_reference(pos, vel, acc)
         out_vel, out_acc = np.empty(6), np.empty(6)
         got = step_kernel(np.ascontiguousarray(pos, dtype=np.float64),
@@ -367,7 +367,7 @@ class FullDynamicsState(BlockState):
         pos = np.ascontiguousarray(pos, dtype=np.float64)
         vel = np.ascontiguousarray(vel, dtype=np.float64)
         out = [np.empty_like(pos) for _ in range(3)]
-        if not COMPILED:
+        if not jit.COMPILED:
             for i in range(pos.shape[0]):
                 try:
                     out[0][i], out[1][i], out[2][i] = self.step_reference(pos[i], vel[i], None)

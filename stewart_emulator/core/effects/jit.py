@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 import os
+import warnings
 
 
 def _disabled_by_env() -> bool:
@@ -31,6 +32,8 @@ def _disabled_by_env() -> bool:
 
 #: Whether the kernels really run compiled (numba installed, not ``NUMBA_DISABLE_JIT=1``):
 #: where a numpy or scipy path exists it is taken instead of a kernel run as plain Python.
+#: Read it as ``jit.COMPILED`` when it matters: it turns False if numba, imported on the first
+#: kernel call, cannot run (:func:`_numba_njit`).
 COMPILED = importlib.util.find_spec("numba") is not None and not _disabled_by_env()
 
 
@@ -59,14 +62,31 @@ class _Kernel:
         return fn(*args)
 
 
+def _numba_njit():
+    """numba's ``njit``, or None when numba cannot be imported or its own configuration (a
+    ``.numba_config.yaml``) turns the compiler off: then :data:`COMPILED` becomes False, with
+    a warning, and the numpy and scipy paths are taken from there on (every caller reads
+    ``jit.COMPILED`` when it runs)."""
+    global COMPILED
+    try:
+        from numba import config, njit as numba_njit
+    except ImportError as err:  # pragma: no cover - numba is a dependency
+        why = f"numba cannot be imported ({err})"
+    else:
+        if not config.DISABLE_JIT:
+            return numba_njit
+        why = "numba's configuration turns its compiler off"
+    if COMPILED:
+        COMPILED = False
+        warnings.warn(f"{why}: the kernels run as plain Python", RuntimeWarning, stacklevel=3)
+    return None
+
+
 def _dispatcher(kernel: _Kernel):
     if kernel._compiled is None:
-        try:
-            from numba import njit as numba_njit
-
-            kernel._compiled = numba_njit(cache=True, nogil=True)(kernel.py_func)
-        except ImportError:  # pragma: no cover - numba is a dependency; the fallback
-            kernel._compiled = kernel.py_func
+        make = _numba_njit()
+        kernel._compiled = kernel.py_func if make is None else make(
+            cache=True, nogil=True)(kernel.py_func)
         _resolve(kernel.py_func.__globals__)
     return kernel._compiled
 
