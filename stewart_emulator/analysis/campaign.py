@@ -1,7 +1,7 @@
 """A campaign: the same check recorded again and again, analysed and diagnosed per recording,
 and the trend of each fitted parameter against the reference.
 
-Per recording (pure; the CLI loads the bags and schedules the work on Dask):
+Per recording (pure; the CLI loads the bags and schedules the work on its workers):
 :func:`analyse_recording` runs what ``analyse`` and ``diagnose`` run -- :func:`~stewart_emulator.
 analysis.report.run_analysis` (the describing function, the delay fit with fb held at the
 model's, the first-order-plus-delay fit) and :func:`~stewart_emulator.analysis.diagnosis.

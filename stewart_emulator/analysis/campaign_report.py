@@ -223,7 +223,8 @@ def report_current(results: Sequence[RecordingResult], trends: Trends, out_dir: 
 
 def trend_png(results: Sequence[RecordingResult], trends: Trends, param: str) -> bytes:
     """:func:`plot_trend` drawn into PNG bytes (the report's resolution), its figure closed:
-    one figure of the report, drawn wherever there is a free process."""
+    one figure of the report, which another process may draw (``write_campaign_report``'s
+    ``figures``)."""
     from stewart_emulator.analysis.page import png_bytes
 
     fig = plot_trend(results, trends, param)

@@ -15,18 +15,22 @@ PNG_DPI = 110
 
 
 def png_bytes(fig, dpi: float = PNG_DPI) -> bytes:
-    """``fig`` as PNG bytes at ``dpi``, the figure left open.
+    """``fig`` as PNG bytes at ``dpi``, the figure left open (without the placeholder below).
 
     A figure laid out by ``tight_layout()`` keeps a placeholder layout engine, for which
     ``savefig`` draws the whole figure once more before it renders (no pixel of it changes:
     the layout was done).  It is dropped first: the same bytes, in about two thirds of the
     time (a campaign's trend: 0.16-0.24 s -> 0.12 s to save)."""
+    import matplotlib
     from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
-    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
-        fig.set_layout_engine(None)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    # laid out already: a user's rc asking for automatic layout must not lay it out again
+    with matplotlib.rc_context({"figure.autolayout": False,
+                                "figure.constrained_layout.use": False}):
+        if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+            fig.set_layout_engine(None)
+        fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 

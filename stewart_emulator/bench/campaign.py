@@ -1,4 +1,4 @@
-"""Benchmark of ``stewart-emulator campaign``: the same campaign on 2 Dask workers and on 1.
+"""Benchmark of ``stewart-emulator campaign``: the same campaign on 2 local workers and on 1.
 
 Two campaigns of the shipped example of daily heave checks (``test/campaign_cases/
 generate.py`` of the repository: a delay creeping from half-way, a mode from three quarters

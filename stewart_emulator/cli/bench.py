@@ -28,7 +28,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--only", nargs="+", choices=AREAS, help=f"areas (default: "
                    f"{' '.join(DEFAULT_AREAS)}; 'soak' runs the 5-minute 1 kHz soak, "
                    "'soak_procs' the 10-minute one with one process per node, 'campaign' 40 "
-                   "recordings on 2 Dask workers and on 1, 'omct' the full OMCT of the chain "
+                   "recordings on 2 local workers and on 1, 'omct' the full OMCT of the chain "
                    "on the pipeline, about 30 minutes)")
 
 

@@ -42,6 +42,25 @@ def test_png_bytes_is_savefig_with_one_draw():
     plt.close(b)
 
 
+def test_png_bytes_keeps_the_layout_under_a_users_autolayout_rc():
+    """With ``figure.autolayout`` on in a user's rc as the figure is saved, dropping the
+    placeholder must not install a tight layout engine that lays the figure out again (other
+    bytes, more work)."""
+    import matplotlib
+
+    plt = pyplot()
+    a = _figure()
+    buf = io.BytesIO()
+    a.savefig(buf, format="png", dpi=110)
+    b = _figure()  # laid out by tight_layout: the placeholder engine
+    seen = _draws(b)
+    with matplotlib.rc_context({"figure.autolayout": True}):  # as png_bytes runs
+        assert png_bytes(b, 110) == buf.getvalue()
+    assert b.get_layout_engine() is None and len(seen) == 1
+    plt.close(a)
+    plt.close(b)
+
+
 def test_a_page_from_drawn_figures_imports_nothing_heavy(tmp_path):
     code = ("import sys; from stewart_emulator.analysis.page import write_html; "
             f"p = write_html({str(tmp_path)!r}, 'a <title>', {{'trend_x': b'PNGDATA'}}, "
