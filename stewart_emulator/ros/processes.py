@@ -24,6 +24,7 @@ from stewart_emulator.errors import ConfigError, StewartError
 from stewart_emulator.ros.budget import processes_budget
 from stewart_emulator.ros.executors import MIDDLEWARE_ENV
 from stewart_emulator.ros.runner import RECORDED, RunResult, _account, _rate_hz
+from stewart_emulator.ros.stall_probe import StallProbes
 
 NODES = ("recorder_node", "emulator_node", "imu_node", "command_node")
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -133,6 +134,8 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
             [executable(name), "--ros-args", *args[name]], env=env,
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=open(work / f"{name}.log", "w"))
+    probes = StallProbes(work)  # what the machine itself took away (stall_probe.py)
+    stalls: list = []
     try:
         for name in NODES[:-1]:
             start(name)
@@ -150,8 +153,9 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
         wall = time.monotonic() - t_start
     finally:
         kill_left(procs, watch)
+        stalls = probes.stop()
     return _result(sc, bag, watch, at_finish, wall,
-                   {n: (cpu1[n] - cpu0[n]) / max(t1 - t0, 1e-9) for n in cpu0})
+                   {n: (cpu1[n] - cpu0[n]) / max(t1 - t0, 1e-9) for n in cpu0}, stalls)
 
 
 def stop_in_order(procs: dict, watch, work: Path, names) -> None:
@@ -250,7 +254,7 @@ def _int(values: dict, key: str) -> int:
 
 
 def _result(sc: Scenario, bag: Path, watch: _Watch, at_finish: dict, wall: float,
-            cpu: dict) -> RunResult:
+            cpu: dict, stalls: list = ()) -> RunResult:
     cmd, emu, imu = (watch.values.get(n, {}) for n in ("command_node", "emulator_node",
                                                          "imu_node"))
     start = float(cmd.get("signal_start_s", "nan"))
@@ -269,7 +273,8 @@ def _result(sc: Scenario, bag: Path, watch: _Watch, at_finish: dict, wall: float
                                 for n, vals in watch.values.items()}},
                      topics, window, cpu={f"{n}": round(c, 4) for n, c in cpu.items()},
                      scheduling="; ".join(f"{n}: {vals['scheduling']}" for n, vals in
-                                          sorted(watch.values.items()) if "scheduling" in vals))
+                                          sorted(watch.values.items()) if "scheduling" in vals),
+                     machine_stalls=list(stalls))
 
 
 def _number(v: str):

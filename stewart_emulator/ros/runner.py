@@ -60,6 +60,8 @@ class RunResult:
         one process of :func:`run_scenario`, one entry per node for one process per node).
     scheduling : how the thread that spun the nodes was scheduled (real-time or normal,
         :func:`~stewart_emulator.ros.executors.realtime_scheduling`).
+    machine_stalls : ``[(cpu, end_s, late_s)]``: the times a CPU of the machine itself was
+        taken away (:mod:`~stewart_emulator.ros.stall_probe`; one process per node only).
     """
 
     bag: Path
@@ -71,6 +73,7 @@ class RunResult:
     window_s: tuple[float, float] | None = None
     cpu: dict = field(default_factory=dict)
     scheduling: str = ""
+    machine_stalls: list = field(default_factory=list)
 
     def problems(self) -> list[str]:
         """Why this recording is no clean measurement (empty when it is one), one line each:
@@ -110,8 +113,37 @@ class RunResult:
                         f"itself had not run for up to {own[b]:.0f} ms")
             out.append(f"the emulator's watchdog faded the output {len(trips)} time(s) while "
                        "the signal ran (setpoints late at "
-                       f"{', '.join(f'{t:.2f} s{why(i)}' for t, i in trips)})")
+                       f"{', '.join(f'{t:.2f} s{why(i)}{self._stalled(t)}' for t, i in trips)})")
         return out
+
+    #: A fade is the machine's when a CPU was taken away for at least this long (s) ...
+    MACHINE_STALL_S = 0.2
+    #: ... ending within this window around the fade's input time (s): the silence that
+    #: trips the watchdog began about the wait plus its timeout (0.3-0.5 s) before it
+    STALL_BEFORE_S, STALL_AFTER_S = 1.0, 0.1
+
+    def _stalls_at(self, t_s: float) -> list:
+        return [s for s in self.machine_stalls if s[2] >= self.MACHINE_STALL_S
+                and t_s - self.STALL_BEFORE_S <= s[1] <= t_s + self.STALL_AFTER_S]
+
+    def _stalled(self, t_s: float) -> str:
+        seen = self._stalls_at(t_s)
+        if not seen:
+            return ""
+        cpu, _, late = max(seen, key=lambda s: s[2])
+        return f"; the machine took CPU {cpu} away for {1e3 * late:.0f} ms then"
+
+    def machine_stalled(self) -> bool:
+        """Every problem of this run is a watchdog fade while a CPU of the machine itself was
+        taken away (no process on it could run, whatever its priority): a run that measures
+        the machine, not the pipeline."""
+        problems = self.problems()
+        if not problems or len(problems) != 1 or not problems[0].startswith(
+                "the emulator's watchdog faded"):
+            return False
+        times = _times(self.emulator_stats.get("watchdog_trip_times_s", ""))
+        trips = [t for t in times if self.window_s[0] <= t <= self.window_s[1]]
+        return bool(trips) and all(self._stalls_at(t) for t in trips)
 
     def to_json(self) -> dict:
         """``{"bag", "wall_s", "window_s", "topics": {...}, "emulator": {...},
@@ -120,7 +152,8 @@ class RunResult:
                 "window_s": list(self.window_s) if self.window_s else None,
                 "topics": self.topics, "emulator": self.emulator_stats,
                 "cpu_cores": self.cpu, "scheduling": self.scheduling,
-                "problems": self.problems(), "fit_as_measurement": not self.problems()}
+                "problems": self.problems(), "fit_as_measurement": not self.problems(),
+                "machine_stalls": [list(m) for m in self.machine_stalls]}
 
 
 def _params(**kw) -> list[Parameter]:

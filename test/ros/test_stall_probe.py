@@ -1,0 +1,56 @@
+"""The machine-stall probe (``ros/stall_probe.py``) and how a run's result reads it: a fade is
+the machine's only when a CPU was taken away for 200 ms or more just before it."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+from stewart_emulator.ros.runner import RunResult
+from stewart_emulator.ros.stall_probe import StallProbes
+
+
+def test_a_probe_that_cannot_run_reports_how_long(tmp_path):
+    """A probe stopped for 0.3 s (SIGSTOP: as if its CPU were taken away) reports a stall of
+    about that length on its CPU, stamped on the system clock."""
+    probes = StallProbes(tmp_path)
+    try:
+        time.sleep(0.5)  # started, pinned, sleeping
+        cpu = min(probes.procs)
+        pid = probes.procs[cpu][0].pid
+        os.kill(pid, signal.SIGSTOP)
+        t_stop = time.time()
+        time.sleep(0.3)
+        os.kill(pid, signal.SIGCONT)
+        time.sleep(0.1)
+    finally:
+        seen = probes.stop()
+    mine = [s for s in seen if s[0] == cpu and s[2] >= 0.25]
+    assert len(mine) == 1, seen
+    _, end_s, late_s = mine[0]
+    assert 0.25 <= late_s <= 0.3 + 0.5  # the stop, plus this machine's own delay to resume
+    assert t_stop + 0.25 <= end_s <= t_stop + 0.3 + 0.5
+    assert (Path(tmp_path) / f"stall_probe_cpu{cpu}.json").is_file()
+
+
+def _result(trips: str, stalls: list, topics: dict | None = None) -> RunResult:
+    return RunResult(Path("bag"), {}, 20.0, {"watchdog_trip_times_s": trips,
+                                             "watchdog_trip_silence_ms": "285",
+                                             "watchdog_trip_own_gap_ms": "2"},
+                     topics=topics or {}, window_s=(100.0, 110.0), machine_stalls=stalls)
+
+
+def test_a_fade_is_the_machines_only_with_a_long_stall_just_before_it():
+    took = _result("105.0", [(1, 104.8, 0.31)])
+    assert took.machine_stalled()
+    assert "the machine took CPU 1 away for 310 ms then" in took.problems()[0]
+    assert not _result("105.0", []).machine_stalled()  # no stall: the pipeline's
+    assert not _result("105.0", [(1, 104.8, 0.12)]).machine_stalled()  # too short
+    assert not _result("105.0", [(1, 102.0, 0.5)]).machine_stalled()  # long before it
+    assert not _result("105.0,107.0", [(0, 104.9, 0.4)]).machine_stalled()  # one of two
+    gap = {"/stewart/setpoint": {"fraction": 1.0, "max_gap_s": 0.05, "rate_hz": 500.0}}
+    assert not _result("105.0", [(1, 104.8, 0.31)], gap).machine_stalled()  # and a gap
+    assert not _result("", [(1, 104.8, 0.31)]).machine_stalled()  # nothing faded
+    assert "took CPU" not in _result("105.0", []).problems()[0]
