@@ -126,9 +126,9 @@ def _timed(recording: str, *args) -> dict:
 #: :mod:`~stewart_emulator.core.effects.jit`).  Not matplotlib nor pandas, which only the
 #: report and the table need (0.4 s and 0.3 s on the start's critical path): this process
 #: writes those (:func:`warm_for_outputs`).
-WORKER_MODULES = ("numba", "stewart_emulator.cli.campaign",
-                  "stewart_emulator.analysis.campaign", "stewart_emulator.analysis.campaign_report",
+WORKER_MODULES = ("numba", "stewart_emulator.cli.campaign", "stewart_emulator.analysis.campaign",
                   "stewart_emulator.analysis.report", "stewart_emulator.analysis.diagnosis",
+                  "stewart_emulator.analysis.diagnosis.experiment",
                   "stewart_emulator.analysis.spectral", "stewart_emulator.cli.analyse",
                   "stewart_emulator.cli.compare", "stewart_emulator.io.bag",
                   "stewart_emulator.io.cdr", "stewart_emulator.io.mcap_scan",

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
-from scipy import linalg
 
 from stewart_emulator.core.dofs import DOFS, dof_indices
 from stewart_emulator.core.filters import lfilter, ss2tf
@@ -298,12 +297,14 @@ def foh_matrices(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray,
     For ``x' = A x + B u`` with ``u(t) = u0 + w t`` over ``[0, dt]``:
     ``x(dt) = Phi x0 + G1 u0 + G2 w``.  Returns ``(Phi, G1, G2)``.
     """
+    from scipy.linalg import expm  # here: scipy.linalg is 0.1 s of a model's import
+
     n = a.shape[0]
     m = np.zeros((n + 2, n + 2))
     m[:n, :n] = a
     m[:n, n] = b
     m[n, n + 1] = 1.0
-    e = linalg.expm(m * dt_s)
+    e = expm(m * dt_s)
     return e[:n, :n], e[:n, n], e[:n, n + 1]
 
 

@@ -305,3 +305,49 @@ def test_the_worker_environment_is_dasks_default():
 
     want = dask.config.get("distributed.nanny.pre-spawn-environ")
     assert WORKER_ENV == {k: str(v) for k, v in want.items()}
+
+
+def test_the_fork_servers_preload_is_what_a_recording_needs(checks, tmp_path):
+    """In a fresh process with :data:`WORKER_MODULES` imported (the fork server's preload),
+    analysing a recording -- one with a delay and a mode, so that the diagnosis fits its
+    candidates -- imports no module of the package nor of scipy more: none is left to a
+    worker's first recording (numba's compiler modules are, loaded by the first kernel call
+    with the kernel's machine code from its cache)."""
+    import subprocess
+    import sys
+
+    d, _days, bags, _broken = checks
+    script = f"""
+import importlib, json, sys
+from stewart_emulator.cli.campaign import WORKER_MODULES, process_recording
+for name in WORKER_MODULES:
+    importlib.import_module(name)
+before = set(sys.modules)
+from stewart_emulator.analysis.campaign import CampaignOptions
+from stewart_emulator.core.model import Model
+model = Model.load({str(d / "site" / "nominal.yaml")!r}).to_dict()
+doc = process_recording({str(bags[MODE_DAY])!r}, model, CampaignOptions().key())
+new = sorted(m for m in set(sys.modules) - before
+             if m.split(".")[0] in ("stewart_emulator", "scipy"))
+print(json.dumps({{"new": new, "verdict": doc.get("verdict"), "error": doc.get("error")}}))
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True, cwd=tmp_path)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["error"] in (None, ""), got
+    assert "resonance" in got["verdict"], got  # the candidates were fitted
+    assert got["new"] == [], got["new"]
+
+
+def test_loading_a_model_imports_no_scipy():
+    """``core.model`` is the first import of every command that reads a model (the
+    campaign's command among them): scipy's linear algebra is imported where a block is
+    discretised, not with the module (0.15 s of 0.23 s, measured)."""
+    import subprocess
+    import sys
+
+    script = ("import sys; from stewart_emulator.core.model import Model; "
+              "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"

@@ -42,7 +42,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy import linalg
 
 from stewart_emulator.core.blocks import Block, BlockState, ParamSpec
 from stewart_emulator.core.dofs import DOFS, dof_index
@@ -245,6 +244,8 @@ class Discretisation:
 def discretise(params: PlatformParams, h_s: float, actuator_mass_kg: float = 0.0
                ) -> Discretisation:
     """Exact first-order-hold discretisation of the linearisation over ``h_s`` (cached)."""
+    from scipy.linalg import expm  # here, not with the module (as core.blocks.foh_matrices)
+
     lin = linearise(params, actuator_mass_kg)
     n, m = lin.a.shape[0], lin.b.shape[1]
     big = np.zeros((2 * n + m + m, 2 * n + m + m))
@@ -252,7 +253,7 @@ def discretise(params: PlatformParams, h_s: float, actuator_mass_kg: float = 0.0
     big[:n, n:n + m] = lin.b
     big[n:n + m, n + m:n + 2 * m] = np.eye(m)  # d(u)/dt = w (first-order hold)
     big[:n, n + 2 * m:] = np.eye(n)  # integral of e^{As} for the remainder
-    e = linalg.expm(big * h_s)
+    e = expm(big * h_s)
     expa, g1 = e[:n, :n], e[:n, n:n + m]
     g2, psi = e[:n, n + m:n + 2 * m], e[:n, n + 2 * m:]
     return Discretisation(h_s, expa - psi @ lin.a, g1 - psi @ lin.b, g2, psi)

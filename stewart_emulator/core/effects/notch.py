@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from scipy import linalg
-
 from stewart_emulator.core.blocks import Block, BlockState, LinearBlock, ParamSpec
 
 _PARAMS = {
@@ -122,13 +120,15 @@ def hermite_matrices(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndar
     Returns ``(Phi, G)`` with ``x(dt) = Phi x0 + G @ [u0, v0, 2 c2, 6 c3]`` where
     ``u(t) = u0 + v0 t + c2 t^2 + c3 t^3`` (see :class:`NotchState`).
     """
+    from scipy.linalg import expm  # here, not with the module (as core.blocks.foh_matrices)
+
     n = a.shape[0]
     m = np.zeros((n + 4, n + 4))
     m[:n, :n] = a
     m[:n, n] = b
     for i in range(3):  # the input as a chain of integrators: w_i' = w_{i+1}
         m[n + i, n + i + 1] = 1.0
-    e = linalg.expm(m * dt_s)
+    e = expm(m * dt_s)
     return e[:n, :n], e[:n, n:]
 
 
