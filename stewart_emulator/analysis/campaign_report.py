@@ -9,6 +9,7 @@ Compute is :func:`~stewart_emulator.analysis.campaign.trends`; this module only 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import html
 import json
@@ -244,11 +245,12 @@ def write_campaign_report(results: Sequence[RecordingResult], trends: Trends,
     out = Path(out_dir)
     if report_current(results, trends, out, title):
         return out / "index.html"
-    from stewart_emulator.analysis.page import write_html
+    from stewart_emulator.analysis.page import forked_map, write_html
 
-    figures = figures or {}
-    figs = {f"trend_{p}": figures[p] if p in figures else trend_png(results, trends, p)
-            for p in trends.references}
+    figures = dict(figures or {})
+    todo = [p for p in trends.references if p not in figures]
+    figures.update(zip(todo, forked_map(functools.partial(trend_png, results, trends), todo)))
+    figs = {f"trend_{p}": figures[p] for p in trends.references}
     notes = [f"{REFERENCE_DEFINITION} (K = {trends.k_reference}).",
              f"{sum(r.ok for r in results)} of {len(results)} recordings analysed; "
              "failed ones are dotted grey lines in the plots (when their date is known) and "

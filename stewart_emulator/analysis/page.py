@@ -1,5 +1,5 @@
-"""A report's page: self-contained HTML (tables, PNG figures embedded and beside it) and a
-figure's PNG bytes.  Standard library only -- no numpy, no matplotlib -- so a process that
+"""A report's page: self-contained HTML (tables, PNG figures embedded and beside it), a
+figure's PNG bytes, figures drawn side by side (:func:`forked_map`).  Standard library only -- no numpy, no matplotlib -- so a process that
 writes a page from figures drawn elsewhere (the campaign's) imports nothing heavy for it."""
 
 from __future__ import annotations
@@ -7,8 +7,13 @@ from __future__ import annotations
 import base64
 import html
 import io
+import os
+import select
+import signal
+import sys
+import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 #: Resolution of a report's figures (dots per inch).
 PNG_DPI = 110
@@ -32,6 +37,75 @@ def png_bytes(fig, dpi: float = PNG_DPI) -> bytes:
             fig.set_layout_engine(None)
         fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
+
+
+def forked_map(fn: Callable[[Any], bytes], items: Sequence, children: int | None = None,
+               wait_s: float | None = None) -> list[bytes]:
+    """``[fn(item) for item in items]``, computed side by side: the items after the first
+    each in a child forked from this process (at most ``children``, default one per CPU),
+    the first and any beyond those here, meanwhile.  For figures: the children have
+    everything imported already and need nothing sent but the item.
+
+    ``fn`` returns bytes (a figure's PNG).  Where a child does not answer -- it fails, dies,
+    or is still at it ``wait_s`` after this process did its own items (default 5 s plus ten
+    times what they took: a child stuck on a lock another thread held at the fork is killed)
+    -- that item is done here: the answer is always the serial one.  No ``os.fork`` (or
+    macOS, where a forked process must not use most system frameworks): all here."""
+    items = list(items)
+    children = os.cpu_count() or 1 if children is None else children
+    if len(items) < 2 or children < 1 or not hasattr(os, "fork") or sys.platform == "darwin":
+        return [fn(item) for item in items]
+    forks = [(k, *_fork_one(fn, items[k])) for k in range(1, min(len(items), children + 1))]
+    forked = {k for k, _pid, _fd in forks}
+    t0 = time.monotonic()
+    out = {k: fn(item) for k, item in enumerate(items) if k not in forked}
+    deadline = time.monotonic() + (5.0 + 10.0 * (time.monotonic() - t0) if wait_s is None
+                                   else wait_s)
+    for k, pid, fd in forks:
+        out[k] = _collect(pid, fd, deadline)
+    return [fn(item) if out[k] is None else out[k] for k, item in enumerate(items)]
+
+
+def _fork_one(fn, item) -> tuple[int, int]:
+    """A child that writes ``fn(item)`` to a pipe and exits at once (no cleanup of this
+    process's state, no flush of its buffers: they are this process's); ``(pid, read end)``."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child
+        code = 1
+        try:
+            os.close(r)
+            data = bytes(fn(item))
+            with os.fdopen(w, "wb") as f:
+                f.write(data)
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    return pid, r
+
+
+def _collect(pid: int, fd: int, deadline: float) -> bytes | None:
+    """The child's bytes, or None when it failed, died or had not ended by ``deadline``
+    (``time.monotonic()``; then it is killed)."""
+    chunks = []
+    with os.fdopen(fd, "rb", buffering=0) as f:
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([f], [], [], left)[0]:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return None
+            chunk = f.read(1 << 16)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    _, status = os.waitpid(pid, 0)
+    if not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0 or not chunks:
+        return None
+    return b"".join(chunks)
 
 
 def _png(fig) -> bytes:

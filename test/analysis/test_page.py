@@ -1,13 +1,18 @@
-"""The report's page (``analysis/page.py``): a figure's PNG drawn once, and a page written from
-figures drawn elsewhere without importing matplotlib or numpy."""
+"""The report's page (``analysis/page.py``): a figure's PNG drawn once, a page written from
+figures drawn elsewhere without importing matplotlib or numpy, and figures drawn side by side
+in forked children with the serial answer whatever a child does."""
 
 from __future__ import annotations
 
 import io
+import os
+import signal
 import subprocess
 import sys
+import threading
+import time
 
-from stewart_emulator.analysis.page import png_bytes
+from stewart_emulator.analysis.page import forked_map, png_bytes
 from stewart_emulator.analysis.report import pyplot
 
 
@@ -73,3 +78,78 @@ def test_a_page_from_drawn_figures_imports_nothing_heavy(tmp_path):
     page = (tmp_path / "index.html").read_text()
     assert "a &lt;title&gt;" in page and "a note" in page
     assert (tmp_path / "trend_x.png").read_bytes() == b"PNGDATA"
+
+
+def _figure_png(k: int) -> bytes:
+    fig, ax = pyplot().subplots(figsize=(4, 2))
+    ax.plot([0, 1, 2], [k, 3, 2 * k], "o-")
+    ax.set_title(f"figure {k}")
+    try:
+        return png_bytes(fig)
+    finally:
+        pyplot().close(fig)
+
+
+def test_forked_map_draws_in_children_the_serial_bytes():
+    """Items after the first are drawn in children (their pids are not this process's),
+    the figures byte for byte those drawn here one after another."""
+    here = os.getpid()
+    where = forked_map(lambda k: str(os.getpid()).encode(), range(3), children=2)
+    assert where[0] == str(here).encode() and str(here).encode() not in where[1:]
+    assert len(set(where)) == 3
+    assert forked_map(_figure_png, [1, 2, 3]) == [_figure_png(k) for k in (1, 2, 3)]
+
+
+def test_forked_map_does_here_what_a_child_could_not():
+    """A child whose work raises, that is killed, or that never ends loses nothing: that
+    item is done here (the stuck child killed); a thread running beside changes nothing."""
+    here = os.getpid()
+
+    def fails_in_a_child(k: int) -> bytes:
+        if os.getpid() != here and k == 1:
+            raise RuntimeError("only in the child")
+        return f"{k}:{os.getpid()}".encode()
+
+    def dies_in_a_child(k: int) -> bytes:
+        if os.getpid() != here:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return f"{k}".encode()
+
+    def hangs_in_a_child(k: int) -> bytes:
+        if os.getpid() != here:
+            threading.Event().wait()
+        return f"{k}".encode()
+
+    got = forked_map(fails_in_a_child, range(3))
+    assert got[1] == f"1:{here}".encode() and got[2] != f"2:{here}".encode()
+    assert forked_map(dies_in_a_child, range(3)) == [b"0", b"1", b"2"]
+    stop = threading.Event()
+    beside = threading.Thread(target=stop.wait)
+    beside.start()
+    try:
+        t0 = time.monotonic()
+        assert forked_map(hangs_in_a_child, range(3), wait_s=0.5) == [b"0", b"1", b"2"]
+        assert time.monotonic() - t0 < 5.0
+        where = forked_map(lambda k: str(os.getpid()).encode(), range(3))
+        assert str(here).encode() not in where[1:]
+    finally:
+        stop.set()
+        beside.join()
+    assert _forks_of(here) == []  # the stuck child was killed and reaped
+
+
+def _forks_of(pid: int) -> list[int]:
+    """Children of ``pid`` that are forks of it (the same command line; a fork server or a
+    subprocess another test left has its own)."""
+    mine = open(f"/proc/{pid}/cmdline", "rb").read()
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            stat = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            if int(stat[1]) == pid and open(f"/proc/{d}/cmdline", "rb").read() == mine:
+                found.append(int(d))
+        except OSError:
+            continue
+    return found
