@@ -15,10 +15,17 @@ batches):
   baseline ``ik_solve_us``, one inverse kinematics.
 * ``fk_batch_poses_per_s``: vectorised warm-started batch FK of a recording; baseline
   ``fk_sequential_poses_per_s``, the single-pose solver called along the same recording.
+* ``model_switch_full_ms``: the real-time emulator's first switch from the reduced to the
+  complete model in a fresh process (the emulator node's parameter callback: the ticks wait
+  for it), median of three processes; baseline ``model_switch_full_again_ms``, a second
+  switch in the same process (nothing left to load).
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -104,6 +111,40 @@ def _batch_figures(n: int) -> dict[str, float]:
     return {"fk_batch_poses_per_s": n / batch_s, "fk_sequential_poses_per_s": m / seq_s}
 
 
+_SWITCH = """
+import json, time
+from stewart_emulator.core.emulator import Emulator
+from stewart_emulator.core.model import Model
+from stewart_emulator.resources import config_path
+reduced = Model.load(config_path("models", "mpi_reduced_fb5.yaml"))
+full = Model.load(config_path("models", "mpi_full.yaml"))
+em = Emulator(reduced, 500.0)
+em.start(0.0)
+took = []
+tick = 0
+for model in (full, reduced, full):
+    for i in range(400):  # the model ramp (0.5 s) ends before the next switch
+        tick += 1
+        em.advance_to(0.002 * tick)
+    t0 = time.perf_counter()
+    em.set_model(model)
+    took.append(time.perf_counter() - t0)
+print(json.dumps([took[0], took[2]]))
+"""
+
+
+def _switch_ms() -> dict[str, float]:
+    first, again = [], []
+    for _ in range(3):
+        out = subprocess.run([sys.executable, "-c", _SWITCH], capture_output=True, text=True,
+                             check=True)
+        a, b = json.loads(out.stdout.strip().splitlines()[-1])
+        first.append(a * 1e3)
+        again.append(b * 1e3)
+    return {"model_switch_full_ms": float(np.median(first)),
+            "model_switch_full_again_ms": float(np.median(again))}
+
+
 def run(quick: bool) -> dict[str, float]:
     """Measure; ``quick`` uses fewer repetitions (about 1 s instead of about 5 s)."""
     k = 1 if quick else 5
@@ -114,6 +155,7 @@ def run(quick: bool) -> dict[str, float]:
            "full_rhs_us": _rhs_us(1000 * k)}
     out.update(_fk_figures(200 * k))
     out.update(_batch_figures(10000 * k))
+    out.update(_switch_ms())
     return out
 
 

@@ -154,6 +154,35 @@ assert isinstance(full_dynamics.step_kernel, CPUDispatcher)  # imported by name:
     assert emulator.returncode == 0, emulator.stderr
 
 
+def test_a_switch_to_the_complete_model_at_run_time_compiles_and_loads_nothing():
+    """The emulator, made with the reduced model, has the complete model's tick kernel loaded
+    already (``jit.on_prepare``): switching to ``mpi_full`` between two ticks -- what the
+    emulator node's parameter callback does -- adds no signature to the kernel and leaves no
+    numba compilation to the callback (it took 120-210 ms there, a watchdog's timeout on a
+    slow machine), and the ticks after it run the kernel."""
+    switch = _fresh_python("""
+import numpy as np
+from numba.core import dispatcher
+from stewart_emulator.core.model import Model
+from stewart_emulator.core.emulator import Emulator
+from stewart_emulator.core.effects import full_dynamics
+em = Emulator(Model.load('config/models/mpi_reduced_fb5.yaml'), 500.0)
+assert len(full_dynamics.step_kernel.signatures) == 1, full_dynamics.step_kernel.signatures
+em.start(0.0)
+for k in range(1, 11):
+    em.advance_to(0.002 * k)
+compiled = []
+real = dispatcher.Dispatcher.compile
+dispatcher.Dispatcher.compile = lambda self, sig: compiled.append(sig) or real(self, sig)
+em.set_model(Model.load('config/models/mpi_full.yaml'))
+for k in range(11, 61):
+    em.advance_to(0.002 * k)
+assert compiled == [], compiled
+assert len(full_dynamics.step_kernel.signatures) == 1
+""")
+    assert switch.returncode == 0, switch.stderr
+
+
 def test_a_numba_that_cannot_run_turns_the_compiled_paths_off_with_a_warning():
     """numba present but not importable (a version clash) is found on the first kernel call:
     a warning, that call runs the plain Python kernel, and from then on ``jit.COMPILED`` is

@@ -541,3 +541,13 @@ def small_signal_matrix(params: PlatformParams, freq_hz: float,
     inp = (lin.b[:, :6] + s * lin.b[:, 6:]) @ lin.jc0
     x = np.linalg.solve(s * np.eye(12) - lin.a, inp)
     return x[:6]
+
+
+@jit.on_prepare
+def _load_tick_kernel() -> None:
+    """The tick kernel loaded (from numba's cache, else compiled) for its one signature, by
+    a state of the paper's platform made and dropped: what :func:`~stewart_emulator.core.
+    effects.jit.prepare` runs before a real-time loop's first tick, so that a switch to the
+    complete model at run time needs neither numba's targets nor this kernel loaded then."""
+    FullDynamics().new_state(0.002, np.zeros(6))
+

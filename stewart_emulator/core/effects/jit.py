@@ -39,6 +39,8 @@ COMPILED = importlib.util.find_spec("numba") is not None and not _disabled_by_en
 
 #: Every kernel made so far (for :func:`prepare`).
 _KERNELS: list = []
+#: What :func:`prepare` runs once the dispatchers are made (:func:`on_prepare`).
+_WARMERS: list = []
 
 
 class _Kernel:
@@ -98,11 +100,22 @@ def _resolve(namespace: dict) -> None:
             namespace[name] = _dispatcher(obj)
 
 
+def on_prepare(fn):
+    """Register ``fn`` (no arguments) to be run by :func:`prepare`, once per process: a
+    module whose kernel a real-time tick may call loads it there (used as a decorator)."""
+    _WARMERS.append(fn)
+    return fn
+
+
 def prepare() -> None:
     """Import numba now and make the dispatcher of every kernel imported so far, in every
-    module of the package that names it (their first calls then only load the compiled code
-    from numba's cache, as before, and no call goes through a :class:`_Kernel`): for a
-    real-time loop, before its first tick.  Nothing when the compiler is off."""
+    module of the package that names it (no call then goes through a :class:`_Kernel`), and
+    run the warm-ups registered with :func:`on_prepare`, once per process: for a real-time
+    loop, before its first tick.  The complete model's tick kernel is loaded here, and with
+    it numba's compiler targets (0.1-0.2 s the first time anything is compiled or loaded from
+    numba's cache in a process): a switch to the complete model at run time -- a parameter
+    callback between two ticks -- then builds its state in about 2 ms instead of 120-210 ms
+    (measured).  Nothing when the compiler is off."""
     import sys
 
     for kernel in list(_KERNELS):
@@ -110,6 +123,8 @@ def prepare() -> None:
     for name, module in list(sys.modules.items()):  # a kernel imported by name elsewhere:
         if name.startswith("stewart_emulator.") and module is not None:  # no wrapper per call
             _resolve(vars(module))
+    while _WARMERS and COMPILED:
+        _WARMERS.pop(0)()
 
 
 def njit(fn):
