@@ -30,11 +30,37 @@ NODES = ("recorder_node", "emulator_node", "imu_node", "command_node")
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
+def _stat(pid: int) -> list[str]:
+    """``/proc/PID/stat``'s fields after the command name (the 3rd field is index 0)."""
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()
+
+
 def process_cpu_s(pid: int) -> float:
     """User + system CPU time (s) a process has used so far (``/proc/PID/stat``)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
+    fields = _stat(pid)
     return (int(fields[11]) + int(fields[12])) / _CLK_TCK
+
+
+def process_major_faults(pid: int) -> int:
+    """Major page faults of a process so far: the times one of its threads waited for a page
+    to be read from disk (code of a library evicted from the page cache, a file mapped)."""
+    return int(_stat(pid)[9])
+
+
+def pressure_full_us() -> dict[str, int]:
+    """The machine's ``full`` pressure stall totals (us since boot) for ``io`` and ``memory``
+    (``/proc/pressure``, Linux PSI): the time every runnable task waited on I/O, or on
+    memory (reclaim, a page read back); empty where the kernel has no PSI."""
+    out = {}
+    for kind in ("io", "memory"):
+        try:
+            with open(f"/proc/pressure/{kind}") as f:
+                line = next(ln for ln in f if ln.startswith("full"))
+            out[kind] = int(line.rsplit("total=", 1)[1])
+        except (OSError, StopIteration, IndexError, ValueError):
+            continue
+    return out
 
 
 def executable(name: str) -> str:
@@ -145,8 +171,16 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
         _wait_matched(watch, procs, work, discovery_timeout_s)
         start(NODES[-1])
         cpu0, t0 = _wait_started(watch, procs, work, discovery_timeout_s)
+        faults0, psi0 = {n: process_major_faults(p.pid) for n, p in procs.items()}, \
+            pressure_full_us()
         at_finish = _wait_finished(watch, procs, sc, t_start, progress)
         cpu1, t1 = {n: process_cpu_s(p.pid) for n, p in procs.items()}, time.monotonic()
+        psi1 = pressure_full_us()
+        # what else may hold a node up without taking its CPU (for a fade's problem line)
+        evidence = {"major_faults": {n: process_major_faults(p.pid) - faults0[n]
+                                     for n, p in procs.items()},
+                    "pressure_full_ms": {k: round((psi1[k] - psi0[k]) / 1e3, 1)
+                                         for k in psi0 if k in psi1}}
         watch.spin_for(sc.tail_s)
         stop_in_order(procs, watch, work, ("command_node", "imu_node", "emulator_node",
                                            "recorder_node"))
@@ -155,7 +189,8 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
         kill_left(procs, watch)
         stalls = probes.stop()
     return _result(sc, bag, watch, at_finish, wall,
-                   {n: (cpu1[n] - cpu0[n]) / max(t1 - t0, 1e-9) for n in cpu0}, stalls)
+                   {n: (cpu1[n] - cpu0[n]) / max(t1 - t0, 1e-9) for n in cpu0}, stalls,
+                   evidence)
 
 
 def stop_in_order(procs: dict, watch, work: Path, names) -> None:
@@ -254,7 +289,7 @@ def _int(values: dict, key: str) -> int:
 
 
 def _result(sc: Scenario, bag: Path, watch: _Watch, at_finish: dict, wall: float,
-            cpu: dict, stalls: list = ()) -> RunResult:
+            cpu: dict, stalls: list = (), evidence: dict | None = None) -> RunResult:
     cmd, emu, imu = (watch.values.get(n, {}) for n in ("command_node", "emulator_node",
                                                          "imu_node"))
     start = float(cmd.get("signal_start_s", "nan"))
@@ -274,7 +309,7 @@ def _result(sc: Scenario, bag: Path, watch: _Watch, at_finish: dict, wall: float
                      topics, window, cpu={f"{n}": round(c, 4) for n, c in cpu.items()},
                      scheduling="; ".join(f"{n}: {vals['scheduling']}" for n, vals in
                                           sorted(watch.values.items()) if "scheduling" in vals),
-                     machine_stalls=list(stalls))
+                     machine_stalls=list(stalls), evidence=dict(evidence or {}))
 
 
 def _number(v: str):

@@ -62,6 +62,11 @@ class RunResult:
         :func:`~stewart_emulator.ros.executors.realtime_scheduling`).
     machine_stalls : ``[(cpu, end_s, late_s)]``: the times a CPU of the machine itself was
         taken away (:mod:`~stewart_emulator.ros.stall_probe`; one process per node only).
+    evidence : over the signal's window, what can hold a node up without taking its CPU
+        (one process per node only): ``{"major_faults": {node: n}}``, the times a node waited
+        for a page read from disk, and ``{"pressure_full_ms": {"io": ms, "memory": ms}}``,
+        the machine's time with every runnable task waiting on I/O or memory (Linux PSI).
+        A fade's problem line names what is not zero.
     """
 
     bag: Path
@@ -74,6 +79,7 @@ class RunResult:
     cpu: dict = field(default_factory=dict)
     scheduling: str = ""
     machine_stalls: list = field(default_factory=list)
+    evidence: dict = field(default_factory=dict)
 
     def problems(self) -> list[str]:
         """Why this recording is no clean measurement (empty when it is one), one line each:
@@ -113,8 +119,19 @@ class RunResult:
                         f"itself had not run for up to {own[b]:.0f} ms")
             out.append(f"the emulator's watchdog faded the output {len(trips)} time(s) while "
                        "the signal ran (setpoints late at "
-                       f"{', '.join(f'{t:.2f} s{why(i)}{self._stalled(t)}' for t, i in trips)})")
+                       f"{', '.join(f'{t:.2f} s{why(i)}{self._stalled(t)}' for t, i in trips)})"
+                       + self._evidence_note())
         return out
+
+    def _evidence_note(self) -> str:
+        """What else held nodes up over the signal (:attr:`evidence`), '' when nothing."""
+        ev = self.evidence or {}
+        said = [f"{n} waited for {k} page(s) read from disk"
+                for n, k in sorted((ev.get("major_faults") or {}).items()) if k > 0]
+        said += [f"every task waited on {kind} for {ms:.0f} ms"
+                 for kind, ms in sorted((ev.get("pressure_full_ms") or {}).items())
+                 if ms >= 1.0]
+        return f"; over the signal {', '.join(said)}" if said else ""
 
     #: A fade is the machine's when a CPU was taken away for at least this long (s) ...
     MACHINE_STALL_S = 0.2
@@ -153,7 +170,8 @@ class RunResult:
                 "topics": self.topics, "emulator": self.emulator_stats,
                 "cpu_cores": self.cpu, "scheduling": self.scheduling,
                 "problems": self.problems(), "fit_as_measurement": not self.problems(),
-                "machine_stalls": [list(m) for m in self.machine_stalls]}
+                "machine_stalls": [list(m) for m in self.machine_stalls],
+                "evidence": self.evidence}
 
 
 def _params(**kw) -> list[Parameter]:

@@ -1,5 +1,7 @@
 """The machine-stall probe (``ros/stall_probe.py``) and how a run's result reads it: a fade is
-the machine's only when a CPU was taken away for 200 ms or more just before it."""
+the machine's only when a CPU was taken away for 200 ms or more just before it; what else may
+hold a node up without taking its CPU (pages read from disk, the machine's I/O and memory
+pressure) is named beside a fade."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ import signal
 import time
 from pathlib import Path
 
+from stewart_emulator.ros.processes import process_major_faults, pressure_full_us
 from stewart_emulator.ros.runner import RunResult
 from stewart_emulator.ros.stall_probe import StallProbes
 
@@ -35,11 +38,13 @@ def test_a_probe_that_cannot_run_reports_how_long(tmp_path):
     assert (Path(tmp_path) / f"stall_probe_cpu{cpu}.json").is_file()
 
 
-def _result(trips: str, stalls: list, topics: dict | None = None) -> RunResult:
+def _result(trips: str, stalls: list, topics: dict | None = None,
+            evidence: dict | None = None) -> RunResult:
     return RunResult(Path("bag"), {}, 20.0, {"watchdog_trip_times_s": trips,
                                              "watchdog_trip_silence_ms": "285",
                                              "watchdog_trip_own_gap_ms": "2"},
-                     topics=topics or {}, window_s=(100.0, 110.0), machine_stalls=stalls)
+                     topics=topics or {}, window_s=(100.0, 110.0), machine_stalls=stalls,
+                     evidence=evidence or {})
 
 
 def test_a_fade_is_the_machines_only_with_a_long_stall_just_before_it():
@@ -54,3 +59,37 @@ def test_a_fade_is_the_machines_only_with_a_long_stall_just_before_it():
     assert not _result("105.0", [(1, 104.8, 0.31)], gap).machine_stalled()  # and a gap
     assert not _result("", [(1, 104.8, 0.31)]).machine_stalled()  # nothing faded
     assert "took CPU" not in _result("105.0", []).problems()[0]
+
+
+def test_a_fade_names_pages_read_from_disk_and_the_machines_io_stalls():
+    """Beside a fade: the nodes that waited for pages read from disk and the machine's time
+    with every task waiting on I/O or memory; nothing said of what is zero; the rule of a
+    machine's stall is unchanged by it."""
+    ev = {"major_faults": {"command_node": 3, "emulator_node": 0, "recorder_node": 12},
+          "pressure_full_ms": {"io": 287.4, "memory": 0.0}}
+    line = _result("105.0", [], evidence=ev).problems()[0]
+    assert line.endswith("; over the signal command_node waited for 3 page(s) read from disk, "
+                         "recorder_node waited for 12 page(s) read from disk, every task "
+                         "waited on io for 287 ms"), line
+    assert "emulator_node" not in line and "memory" not in line
+    quiet = {"major_faults": {"command_node": 0}, "pressure_full_ms": {"io": 0.2}}
+    assert "over the signal" not in _result("105.0", [], evidence=quiet).problems()[0]
+    assert not _result("105.0", [], evidence=ev).machine_stalled()
+    assert _result("", [], evidence=ev).problems() == []  # no fade: nothing to explain
+    assert _result("105.0", [], evidence=ev).to_json()["evidence"] == ev
+
+
+def test_page_faults_and_pressure_are_read_as_the_kernel_counts_them():
+    """``process_major_faults`` is this process's ``getrusage`` count; the pressure totals
+    (where the kernel has PSI) are microseconds that never go back."""
+    import resource
+
+    mine = process_major_faults(os.getpid())
+    assert mine == resource.getrusage(resource.RUSAGE_SELF).ru_majflt
+    first = pressure_full_us()
+    time.sleep(0.05)
+    again = pressure_full_us()
+    assert set(first) == set(again) <= {"io", "memory"}
+    if os.path.exists("/proc/pressure/io"):
+        assert set(first) == {"io", "memory"}
+    assert all(again[k] >= first[k] >= 0 for k in first)
