@@ -1,6 +1,7 @@
 """A report's page: self-contained HTML (tables, PNG figures embedded and beside it), a
-figure's PNG bytes, figures drawn side by side (:func:`forked_map`).  Standard library only -- no numpy, no matplotlib -- so a process that
-writes a page from figures drawn elsewhere (the campaign's) imports nothing heavy for it."""
+figure's PNG bytes, figures drawn side by side (:func:`forked_map`).  Standard library only --
+no numpy, no matplotlib -- so a process that writes a page from figures drawn elsewhere (the
+campaign's) imports nothing heavy for it."""
 
 from __future__ import annotations
 
@@ -52,10 +53,15 @@ def forked_map(fn: Callable[[Any], bytes], items: Sequence, children: int | None
     -- that item is done here: the answer is always the serial one.  No ``os.fork`` (or
     macOS, where a forked process must not use most system frameworks): all here."""
     items = list(items)
-    children = os.cpu_count() or 1 if children is None else children
+    children = (os.cpu_count() or 1) if children is None else children
     if len(items) < 2 or children < 1 or not hasattr(os, "fork") or sys.platform == "darwin":
         return [fn(item) for item in items]
-    forks = [(k, *_fork_one(fn, items[k])) for k in range(1, min(len(items), children + 1))]
+    forks = []
+    for k in range(1, min(len(items), children + 1)):
+        try:
+            forks.append((k, *_fork_one(fn, items[k])))
+        except OSError:  # no process to be had (a limit, memory): the rest are done here
+            break
     forked = {k for k, _pid, _fd in forks}
     t0 = time.monotonic()
     out = {k: fn(item) for k, item in enumerate(items) if k not in forked}
@@ -72,7 +78,12 @@ def _fork_one(fn, item) -> tuple[int, int]:
     sys.stdout.flush()
     sys.stderr.flush()
     r, w = os.pipe()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError:
+        os.close(r)
+        os.close(w)
+        raise
     if pid == 0:  # the child
         code = 1
         try:

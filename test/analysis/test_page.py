@@ -98,11 +98,14 @@ def test_forked_map_draws_in_children_the_serial_bytes():
     assert where[0] == str(here).encode() and str(here).encode() not in where[1:]
     assert len(set(where)) == 3
     assert forked_map(_figure_png, [1, 2, 3]) == [_figure_png(k) for k in (1, 2, 3)]
+    one = forked_map(lambda k: str(os.getpid()).encode(), range(4), children=1)
+    assert one[0] == one[2] == one[3] == str(here).encode() != one[1]  # one child at most
 
 
 def test_forked_map_does_here_what_a_child_could_not():
     """A child whose work raises, that is killed, or that never ends loses nothing: that
-    item is done here (the stuck child killed); a thread running beside changes nothing."""
+    item is done here (the stuck child killed); no fork to be had: all here; a thread
+    running beside changes nothing."""
     here = os.getpid()
 
     def fails_in_a_child(k: int) -> bytes:
@@ -120,6 +123,18 @@ def test_forked_map_does_here_what_a_child_could_not():
             threading.Event().wait()
         return f"{k}".encode()
 
+    def no_fork():
+        raise OSError(11, "Resource temporarily unavailable")
+
+    real_fork = os.fork
+    os.fork = no_fork
+    try:  # no process to be had: all here, no descriptor left open
+        fds = len(os.listdir("/proc/self/fd"))
+        assert forked_map(lambda k: str(os.getpid()).encode(), range(3)) == \
+            [str(here).encode()] * 3
+        assert len(os.listdir("/proc/self/fd")) == fds
+    finally:
+        os.fork = real_fork
     got = forked_map(fails_in_a_child, range(3))
     assert got[1] == f"1:{here}".encode() and got[2] != f"2:{here}".encode()
     assert forked_map(dies_in_a_child, range(3)) == [b"0", b"1", b"2"]
