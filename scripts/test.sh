@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One command on a fresh machine: set up, then run the test suite.
 #
-# The quick run (the default, about 9 minutes on 2 cores) leaves out the tests marked
+# The quick run (the default, 6-9 minutes on 2 cores) leaves out the tests marked
 # ``slow`` (the long pipeline and simulation cases, 15 s or more each); ``--all`` runs
 # every test, as CI does (.ci/run; about 30 minutes).
 #
