@@ -136,12 +136,14 @@ WORKER_MODULES = ("numba", "stewart_emulator.cli.campaign", "stewart_emulator.an
                   "stewart_emulator.io.truncation")
 
 
-#: A local worker's environment, Dask's for its workers (``distributed.nanny.pre-spawn-environ``):
-#: one thread per BLAS, as one task at a time per worker, and glibc's trim threshold.  Without
-#: it numpy's and scipy's OpenBLAS each ran a thread server that spun beside every worker (4
-#: CPU-s of 18 in a 12-day campaign on one worker, taken from the other worker on two).
-WORKER_ENV = {"MALLOC_TRIM_THRESHOLD_": "65536", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-              "OPENBLAS_NUM_THREADS": "1"}
+#: A local worker's environment: one thread per BLAS, as one task at a time per worker -- the
+#: threads Dask gives its workers (``distributed.nanny.pre-spawn-environ``).  Without it
+#: numpy's and scipy's OpenBLAS each ran a thread server that spun beside every worker (4
+#: CPU-s of 18 in a 12-day campaign on one worker, taken from the other worker on two).  Not
+#: Dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (memory handed back to the system at every free,
+#: for workers that live for days): for a campaign's workers it took 3.8x the page faults and
+#: 12 % more time analysing the same 12 recordings, for the same peak memory (213 MB).
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
 
 def start_fork_server() -> None:

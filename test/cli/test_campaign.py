@@ -295,16 +295,19 @@ def test_the_fork_server_stops_at_once_and_starts_again():
     stop_fork_server()
 
 
-def test_the_worker_environment_is_dasks_default():
-    """The local workers get the environment Dask gives its workers (one BLAS thread): the
-    copy must not drift from Dask's."""
+def test_the_worker_environment_is_dasks_threads_without_its_trim():
+    """The local workers get the thread limits Dask gives its workers (one BLAS thread; the
+    copy must not drift from Dask's), not its malloc trim threshold (measured slower here,
+    for the same peak memory)."""
     import dask.config
     import distributed  # noqa: F401  (registers Dask's distributed configuration)
 
     from stewart_emulator.cli.campaign import WORKER_ENV
 
-    want = dask.config.get("distributed.nanny.pre-spawn-environ")
-    assert WORKER_ENV == {k: str(v) for k, v in want.items()}
+    want = {k: str(v) for k, v in
+            dask.config.get("distributed.nanny.pre-spawn-environ").items()}
+    assert want.pop("MALLOC_TRIM_THRESHOLD_") == "65536"
+    assert WORKER_ENV == want
 
 
 def test_the_fork_servers_preload_is_what_a_recording_needs(checks, tmp_path):
