@@ -143,7 +143,11 @@ WORKER_MODULES = ("numba", "stewart_emulator.cli.campaign", "stewart_emulator.an
 #: Dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (memory handed back to the system at every free,
 #: for workers that live for days): for a campaign's workers it took 3.8x the page faults and
 #: 12 % more time analysing the same 12 recordings, for the same peak memory (213 MB).
-WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+#: Instead glibc keeps 64 MiB free at the top of its heap (``MALLOC_TOP_PAD_``): the arrays
+#: of one recording after another reuse it, 78k page faults -> 1k and 3-4 % less time, the
+#: same peak (215 MB).
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+              "MALLOC_TOP_PAD_": str(64 << 20)}
 
 
 def start_fork_server() -> None:

@@ -291,14 +291,15 @@ def test_the_fork_server_stops_at_once_and_starts_again():
     child.start()  # served: the server has started (its environment is readable)
     child.join()
     env = open(f"/proc/{again}/environ", "rb").read().split(b"\0")
-    assert b"OPENBLAS_NUM_THREADS=1" in env
+    assert b"OPENBLAS_NUM_THREADS=1" in env and b"MALLOC_TOP_PAD_=67108864" in env
+    assert not any(e.startswith(b"MALLOC_TRIM_THRESHOLD_") for e in env)
     stop_fork_server()
 
 
 def test_the_worker_environment_is_dasks_threads_without_its_trim():
     """The local workers get the thread limits Dask gives its workers (one BLAS thread; the
     copy must not drift from Dask's), not its malloc trim threshold (measured slower here,
-    for the same peak memory)."""
+    for the same peak memory) but a 64 MiB pad kept at the top of the heap."""
     import dask.config
     import distributed  # noqa: F401  (registers Dask's distributed configuration)
 
@@ -307,7 +308,7 @@ def test_the_worker_environment_is_dasks_threads_without_its_trim():
     want = {k: str(v) for k, v in
             dask.config.get("distributed.nanny.pre-spawn-environ").items()}
     assert want.pop("MALLOC_TRIM_THRESHOLD_") == "65536"
-    assert WORKER_ENV == want
+    assert WORKER_ENV == {**want, "MALLOC_TOP_PAD_": str(64 << 20)}
 
 
 def test_the_fork_servers_preload_is_what_a_recording_needs(checks, tmp_path):
