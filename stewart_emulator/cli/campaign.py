@@ -148,6 +148,9 @@ WORKER_MODULES = ("numba", "stewart_emulator.cli.campaign", "stewart_emulator.an
 #: same peak (215 MB).
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
               "MALLOC_TOP_PAD_": str(64 << 20)}
+#: ... and what it must not have: ``distributed``, once imported, sets Dask's trim threshold
+#: in this process's environment (a library user's, a test's), which the workers would take.
+WORKER_ENV_UNSET = ("MALLOC_TRIM_THRESHOLD_",)
 
 
 def start_fork_server() -> None:
@@ -160,8 +163,10 @@ def start_fork_server() -> None:
     from multiprocessing import forkserver
 
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_MODULES))
-    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    saved = {k: os.environ.get(k) for k in (*WORKER_ENV, *WORKER_ENV_UNSET)}
     os.environ.update(WORKER_ENV)
+    for k in WORKER_ENV_UNSET:
+        os.environ.pop(k, None)
     try:
         forkserver.ensure_running()
     finally:

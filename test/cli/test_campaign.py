@@ -266,15 +266,18 @@ def test_a_local_worker_that_dies_loses_its_recording_only(checks, tmp_path):
     assert not any(os.path.exists(f"/proc/{pid}") for pid in pids)
 
 
-def test_the_fork_server_stops_at_once_and_starts_again():
+def test_the_fork_server_stops_at_once_and_starts_again(monkeypatch):
     """The command stops the fork server it started (its own teardown held the command's
     stdout and stderr for about 0.8 s after the command ended); a later campaign in the same
-    process gets a new one, with one BLAS thread for its workers."""
+    process gets a new one, with one BLAS thread and the heap's pad for its workers and not
+    the trim threshold an import of ``distributed`` leaves in this process's environment
+    (which stays as it was)."""
     import os
     from multiprocessing import forkserver
 
     from stewart_emulator.cli.campaign import start_fork_server, stop_fork_server
 
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")  # as importing distributed does
     server = forkserver._forkserver
     start_fork_server()
     pid = server._forkserver_pid
@@ -293,6 +296,8 @@ def test_the_fork_server_stops_at_once_and_starts_again():
     env = open(f"/proc/{again}/environ", "rb").read().split(b"\0")
     assert b"OPENBLAS_NUM_THREADS=1" in env and b"MALLOC_TOP_PAD_=67108864" in env
     assert not any(e.startswith(b"MALLOC_TRIM_THRESHOLD_") for e in env)
+    assert os.environ["MALLOC_TRIM_THRESHOLD_"] == "65536"
+    assert "MALLOC_TOP_PAD_" not in os.environ
     stop_fork_server()
 
 
