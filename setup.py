@@ -39,7 +39,8 @@ setup(
                       "dask[distributed]", *ROS_WHEELS],
     # "test": pytest, and colcon with ament_index_python for the workspace test
     # (test/test_workspace.py builds the package with colcon and runs it via the ament index)
-    extras_require={"test": ["pytest", "pytest-xdist", "colcon-core", "colcon-ros",
+    extras_require={"test": ["pytest", "pytest-xdist", "pytest-rerunfailures", "colcon-core",
+                             "colcon-ros",
                              "colcon-python-setup-py",
                              "colcon-package-information", "colcon-recursive-crawl",
                              "colcon-parallel-executor", "ros-jazzy-ament-index-python"],
