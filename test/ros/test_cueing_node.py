@@ -50,19 +50,23 @@ def test_help_needs_no_ros(capsys):
     assert "preset" in out and "config/params/cueing_node.yaml" in out
 
 
-def offline(samples, grid_t, rate_hz, preset="mpi_table1"):
-    """The same washout stepped on the same samples and grid, without ROS."""
+def offline(samples, grid_t, rate_hz, start_s, preset="mpi_table1"):
+    """The same washout stepped on the same samples and grid, without ROS.
+
+    The inputs are the node's own numbers: each sample's time as the message carried it
+    (whole nanoseconds, back to float seconds) and the grid's origin the node chose. Near
+    1.8e9 s a float second has a resolution of 2.4e-7 s, so times rounded another way move
+    a step's interpolation weights, and the pose by its velocity times that much.
+    """
     loop = CueingLoop(load_washout(preset), rate_hz)
-    loop.start(grid_t[0] - 1.0 / rate_hz)
-    out = []
+    loop.start(start_s)
     for t_s, f, w, rp in samples:
-        loop.push(t_s, f, w, rp)
-    # half a tick of slack: stamps near 1.8e9 s carry ~2e-7 s of rounding, so the last grid
-    # time plus 1e-9 may fall just short of it
+        loop.push(cv.time_to_s(cv.s_to_time(t_s)), f, w, rp)
+    # half a tick of slack: the grid's float times and the stamps' whole nanoseconds differ
     n = loop.advance_to(grid_t[-1] + 0.5 / rate_hz)
-    out = loop.out_pose[:n].copy()
-    assert np.allclose(loop.out_t_s[:n], grid_t, atol=1e-6)
-    return out
+    keep = loop.out_t_s[:n] > grid_t[0] - 0.5 / rate_hz  # the grid times the sink kept
+    assert np.allclose(loop.out_t_s[:n][keep], grid_t, atol=1e-6)
+    return loop.out_pose[:n][keep].copy()
 
 
 def step_samples(t0, rate_hz, n, force):
@@ -101,12 +105,14 @@ def test_live_vehicle_step_gives_the_offline_washout_and_counts_limits():
             ex.spin_once(timeout_sec=0.002)
         spin_for(ex, 0.1)
         stats = cue._diag_values()
+        start_s = cue.loop.started_s
     got = [(t, x) for t, x in sink.got if samples[0][0] + 0.05 <= t <= samples[-1][0]]
     t_got = np.array([t for t, _ in got])
     assert np.allclose(np.diff(t_got), 1 / rate, atol=1e-6)  # a fixed grid, nothing lost
-    ref = offline(samples, t_got, rate)
+    ref = offline(samples, t_got, rate, start_s)
     # the node's grid started before the first sample: it held the vehicle at rest there, as
-    # the offline loop does before its first sample -> the same numbers
+    # the offline loop does before its first sample -> the same numbers, to the last digit
+    # but for the order of the same float operations
     assert np.max(np.abs(np.array([x for _, x in got]) - ref)) < 1e-9
     theta = ref[:, 4]
     assert np.max(np.abs(np.diff(theta))) * rate <= math.radians(3.0) * (1 + 1e-9)
