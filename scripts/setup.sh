@@ -18,4 +18,9 @@ fi
 for d in .venv/lib/python*/site-packages/stewart_emulator; do
   if [ -d "$d" ] && [ ! -e "$d/__init__.py" ]; then rm -rf "$d"; fi
 done
+# the checkout's bytecode, as pip writes it for an installed package: where Python may not
+# write it itself (PYTHONDONTWRITEBYTECODE=1, as on these machines) every command, and each
+# campaign's fork server, compiled the package's sources again at every start (0.05-0.1 s of
+# the fork server's 0.6 s).  A file edited later is compiled afresh, its stale .pyc ignored.
+.venv/bin/python -m compileall -q -j 0 stewart_emulator >/dev/null
 .venv/bin/python -c "import rclpy, stewart_emulator" || { echo "install failed" >&2; exit 1; }
