@@ -46,19 +46,47 @@ def plot_nichols(results: Sequence[CriterionResult], ax=None, title: str = "",
             if np.any(unc):
                 ax.plot(r.phase_deg[unc], r.gain_db[unc], "o", mfc="none", mec="k", ms=8,
                         label=f"{lab}: point inside, interval not (counted outside)")
-        for f, x, y in zip(r.freq_hz, r.phase_deg, r.gain_db):
-            ax.annotate(f"{2 * np.pi * f:.3g}", (x, y), fontsize=6, xytext=(3, 3),
-                        textcoords="offset points", color=f"C{k}")
     note = " (approximate boundaries)" if crit.approximation else ""
     # wrap: the explanation is wider than the figure; wrapped to the figure's width at draw
     # time (and laid out with it), never cut off at the edges
     ax.set_title((title + "\n" if title else "") + f"Nichols plot, {crit.name}{note}; "
-                 "labels: ω (rad/s); bars: 95 % intervals (a line counts inside only with its "
-                 "whole interval)", fontsize=8, wrap=True)
+                 "labels: ω (rad/s), where they do not cover one another; bars: 95 % "
+                 "intervals (a line counts inside only with its whole interval)", fontsize=8,
+                 wrap=True)
     ax.set_xlabel("phase (deg)")
     ax.set_ylabel("gain (dB)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     if own:
         ax.figure.tight_layout()
+    label_points(ax, results)
     return ax
+
+
+#: Where a point's label may go, in turn: above right, below right, above left, below left
+#: (offset in points, alignment).
+_LABEL_SPOTS = ((3, 3, "left", "bottom"), (3, -3, "left", "top"),
+                (-3, 3, "right", "bottom"), (-3, -3, "right", "top"))
+
+
+def label_points(ax, results: Sequence["CriterionResult"], pad_px: float = 2.0) -> int:
+    """Each point's ω (rad/s) beside it in its curve's colour, at the first of
+    :data:`_LABEL_SPOTS` where it covers no label placed already -- none where it would
+    cover one at each (the curves meet, and a curve's low lines crowd, near 0 dB): the
+    first curve first, each from its lowest line up.  Placed on the axes as laid out now;
+    how many were placed."""
+    renderer = ax.figure.canvas.get_renderer()
+    placed: list = []
+    for k, r in enumerate(results):
+        for f, x, y in zip(r.freq_hz, r.phase_deg, r.gain_db):
+            if not (np.isfinite(x) and np.isfinite(y)):
+                continue
+            for dx, dy, ha, va in _LABEL_SPOTS:
+                t = ax.annotate(f"{2 * np.pi * f:.3g}", (x, y), fontsize=6, xytext=(dx, dy),
+                                textcoords="offset points", color=f"C{k}", ha=ha, va=va)
+                e = t.get_window_extent(renderer).padded(pad_px)
+                if not any(e.overlaps(q) for q in placed):
+                    placed.append(e)
+                    break
+                t.remove()
+    return len(placed)

@@ -95,3 +95,24 @@ def test_the_nichols_explanation_is_wider_than_its_figure_unwrapped(recording):
         assert any("Nichols plot" in b for b in texts_outside(fig))
     finally:
         plt.close(fig)
+
+
+def test_no_point_label_covers_another_on_the_nichols_plot(recording):
+    """Curves that meet (two identical cabins and the target here) and a curve's crowded low
+    lines printed their ω labels over one another; now each label sits where it covers none,
+    and every curve keeps labels of its own."""
+    sp, _, imu = recording
+    f = C.fidelity(sp, imu, "heave", TARGET, SENSOR, "before")
+    fig = C.plot_fidelity_nichols([f.df, f.df], list(C.BEFORE_AFTER), TARGET)
+    try:
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        labels = fig.axes[0].texts
+        boxes = [t.get_window_extent(r) for t in labels]
+        covered = [(labels[i].get_text(), labels[j].get_text())
+                   for i in range(len(boxes)) for j in range(i) if boxes[i].overlaps(boxes[j])]
+        assert not covered
+        assert {t.get_color() for t in labels} == {"C0", "C1", "C2"}
+        assert len(labels) >= len(f.df.freq_hz)
+    finally:
+        plt.close(fig)
