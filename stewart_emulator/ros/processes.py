@@ -48,6 +48,21 @@ def process_major_faults(pid: int) -> int:
     return int(_stat(pid)[9])
 
 
+def process_preemptions(pid: int) -> int:
+    """How often the threads of a process have been preempted so far -- switched out while
+    runnable (``nonvoluntary_ctxt_switches``, summed over ``/proc/PID/task``): a node that
+    fell behind with few of them waited on something (a lock, a message), not for a CPU."""
+    total = 0
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{task}/status") as f:
+                total += int(next(ln for ln in f if ln.startswith(
+                    "nonvoluntary_ctxt_switches")).split()[1])
+        except (OSError, StopIteration, ValueError):  # a thread that ended meanwhile
+            continue
+    return total
+
+
 def pressure_full_us() -> dict[str, int]:
     """The machine's ``full`` pressure stall totals (us since boot) for ``io`` and ``memory``
     (``/proc/pressure``, Linux PSI): the time every runnable task waited on I/O, or on
@@ -173,6 +188,7 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
         cpu0, t0 = _wait_started(watch, procs, work, discovery_timeout_s)
         faults0, psi0 = {n: process_major_faults(p.pid) for n, p in procs.items()}, \
             pressure_full_us()
+        preempted0 = {n: process_preemptions(p.pid) for n, p in procs.items()}
         at_finish = _wait_finished(watch, procs, sc, t_start, progress)
         cpu1, t1 = {n: process_cpu_s(p.pid) for n, p in procs.items()}, time.monotonic()
         psi1 = pressure_full_us()
@@ -180,7 +196,9 @@ def run_scenario_processes(sc: Scenario, bag: str | Path, *, domain_id: int | No
         evidence = {"major_faults": {n: process_major_faults(p.pid) - faults0[n]
                                      for n, p in procs.items()},
                     "pressure_full_ms": {k: round((psi1[k] - psi0[k]) / 1e3, 1)
-                                         for k in psi0 if k in psi1}}
+                                         for k in psi0 if k in psi1},
+                    "preempted": {n: process_preemptions(p.pid) - preempted0[n]
+                                  for n, p in procs.items()}}
         watch.spin_for(sc.tail_s)
         stop_in_order(procs, watch, work, ("command_node", "imu_node", "emulator_node",
                                            "recorder_node"))

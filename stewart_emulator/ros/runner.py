@@ -65,8 +65,10 @@ class RunResult:
     evidence : over the signal's window, what can hold a node up without taking its CPU
         (one process per node only): ``{"major_faults": {node: n}}``, the times a node waited
         for a page read from disk, and ``{"pressure_full_ms": {"io": ms, "memory": ms}}``,
-        the machine's time with every runnable task waiting on I/O or memory (Linux PSI).
-        A fade's problem line names what is not zero.
+        the machine's time with every runnable task waiting on I/O or memory (Linux PSI),
+        and ``{"preempted": {node: n}}``, the times a node's threads were switched out while
+        runnable.  A fade's problem line names what is not zero, and each node's CPU (cores)
+        and preemptions.
     """
 
     bag: Path
@@ -131,7 +133,13 @@ class RunResult:
         said += [f"every task waited on {kind} for {ms:.0f} ms"
                  for kind, ms in sorted((ev.get("pressure_full_ms") or {}).items())
                  if ms >= 1.0]
-        return f"; over the signal {', '.join(said)}" if said else ""
+        note = f"; over the signal {', '.join(said)}" if said else ""
+        # the nodes' own share, for the next reader of such a line: a node that ran late
+        # with its usual CPU and few preemptions waited on something other than a CPU
+        pre = ev.get("preempted") or {}
+        used = [f"{n} {c:.2f}" + (f" ({pre[n]} preemptions)" if n in pre else "")
+                for n, c in sorted(self.cpu.items())]
+        return note + (f"; the nodes used (cores) {', '.join(used)}" if used else "")
 
     #: A fade is the machine's when a CPU was taken away for at least this long (s) ...
     MACHINE_STALL_S = 0.2

@@ -10,7 +10,8 @@ import signal
 import time
 from pathlib import Path
 
-from stewart_emulator.ros.processes import process_major_faults, pressure_full_us
+from stewart_emulator.ros.processes import (process_major_faults, process_preemptions,
+                                            pressure_full_us)
 from stewart_emulator.ros.runner import RunResult
 from stewart_emulator.ros.stall_probe import StallProbes
 
@@ -39,12 +40,12 @@ def test_a_probe_that_cannot_run_reports_how_long(tmp_path):
 
 
 def _result(trips: str, stalls: list, topics: dict | None = None,
-            evidence: dict | None = None) -> RunResult:
+            evidence: dict | None = None, cpu: dict | None = None) -> RunResult:
     return RunResult(Path("bag"), {}, 20.0, {"watchdog_trip_times_s": trips,
                                              "watchdog_trip_silence_ms": "285",
                                              "watchdog_trip_own_gap_ms": "2"},
                      topics=topics or {}, window_s=(100.0, 110.0), machine_stalls=stalls,
-                     evidence=evidence or {})
+                     evidence=evidence or {}, cpu=cpu or {})
 
 
 def test_a_fade_is_the_machines_only_with_a_long_stall_just_before_it():
@@ -77,6 +78,43 @@ def test_a_fade_names_pages_read_from_disk_and_the_machines_io_stalls():
     assert not _result("105.0", [], evidence=ev).machine_stalled()
     assert _result("", [], evidence=ev).problems() == []  # no fade: nothing to explain
     assert _result("105.0", [], evidence=ev).to_json()["evidence"] == ev
+
+
+def test_a_fade_names_each_nodes_cpu_and_preemptions():
+    """A fade's line ends with each node's CPU over the signal and how often its threads were
+    switched out while runnable: late with its usual share and few preemptions, a node
+    waited on something other than a CPU."""
+    ev = {"major_faults": {"command_node": 0}, "preempted": {"command_node": 4,
+                                                             "emulator_node": 0}}
+    line = _result("105.0", [], evidence=ev, cpu={"emulator_node": 0.347,
+                                                  "command_node": 0.1}).problems()[0]
+    assert line.endswith("the emulator itself had not run for up to 2 ms); the nodes used "
+                         "(cores) command_node 0.10 (4 preemptions), emulator_node 0.35 "
+                         "(0 preemptions)"), line
+    assert "over the signal" not in line  # nothing else held them up
+    assert "the nodes used" not in _result("105.0", [], evidence=ev).problems()[0]  # no CPU
+
+
+def test_preemptions_are_counted_over_a_processs_threads():
+    """A busy process sharing one CPU with another busy one is switched out while runnable
+    again and again; one that sleeps, hardly."""
+    import subprocess
+    import sys
+
+    spin = "import time\nt = time.time()\nwhile time.time() - t < 1.5: pass"
+    cpu = sorted(os.sched_getaffinity(0))[0]
+    pinned = [subprocess.Popen([sys.executable, "-c", f"import os; os.sched_setaffinity(0, "
+                                f"{{{cpu}}})\n" + spin]) for _ in range(2)]
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(1.5)"])
+    try:
+        time.sleep(0.8)
+        busy, idle = process_preemptions(pinned[0].pid), process_preemptions(sleeper.pid)
+        assert busy >= 10 and idle < busy, (busy, idle)
+        assert process_preemptions(pinned[0].pid) >= busy  # a count that never goes back
+    finally:
+        for p in (*pinned, sleeper):
+            p.kill()
+            p.wait()
 
 
 def test_page_faults_and_pressure_are_read_as_the_kernel_counts_them():
