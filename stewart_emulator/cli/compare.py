@@ -53,18 +53,33 @@ def add_measurement_options(p: argparse.ArgumentParser, many_bags: bool = False)
 
 def load_checked(args, bags):
     """The measurement of ``bags`` with each cut bag announced (or, ``--strict``, refused)
-    as it is read, and the report notes: the bags' truncations, then the estimator choices.
+    as it is read; the report notes: the bags' truncations, the emulator's limiting, then
+    the estimator choices; and per bag its :class:`~stewart_emulator.io.limiting.Limiting`
+    (None: no emulator diagnostics in it), a bag whose motion was limited announced too.
     """
+    from stewart_emulator.io.limiting import recording_limiting
     from stewart_emulator.io.measurement import load_measurement_checked
 
     meas, cuts = load_measurement_checked(bags, args.input_topic, args.output_topic, args.dof,
                                           args.period_s, args.sensor_model, args.estimator,
                                           strict=args.strict, on_truncation=announce)
+    limits = [recording_limiting(b, args.input_topic or "/stewart/setpoint") for b in bags]
+    limited = [lim.text() for lim in limits if lim is not None and lim.limited_ticks > 0]
+    for line in limited:
+        print(f"warning: {line}", file=sys.stderr)
     choices = [f"{c['run']}: estimator {c['estimator']} ({c['requested']}): {c['reason']}"
                for c in meas.estimator_choices()]
     for line in choices:
         print(line, file=sys.stderr)
-    return meas, cuts, [f"Warning: {c.text()}" for c in cuts if c is not None] + choices
+    return meas, cuts, [f"Warning: {c.text()}" for c in cuts if c is not None] \
+        + [f"Warning: {line}" for line in limited] + choices, limits
+
+
+def limiting_json(limits) -> dict | list | None:
+    """The JSON ``"limited"``: a bag's :class:`~stewart_emulator.io.limiting.Limiting` (a list
+    for several bags; None where a bag has no emulator diagnostics)."""
+    docs = [None if lim is None else lim.to_json() for lim in limits]
+    return docs if len(docs) > 1 else docs[0]
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -78,12 +93,13 @@ def run(args: argparse.Namespace) -> int:
     from stewart_emulator.core.model import Model
 
     models = [(Path(p).stem, Model.load(p)) for p in args.model]
-    meas, cuts, notes = load_checked(args, [args.bag])
+    meas, cuts, notes, limits = load_checked(args, [args.bag])
     res = compare(meas, models)
     doc = res.to_json()
     doc["estimator"] = meas.estimator
     doc["estimator_choices"] = meas.estimator_choices()
     doc["truncated"] = truncation_json(cuts[0])
+    doc["limited"] = limiting_json(limits)
     for m in res.models:
         print(f"{res.dof}: {m.model:24s} error {m.error:.4f}  reduced chi2 "
               f"{m.reduced_chi2:9.3g}  lines outside {len(m.outside_hz):2d}  time RMS "

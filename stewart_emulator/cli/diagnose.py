@@ -14,7 +14,7 @@ import argparse
 import sys
 
 from stewart_emulator.cli.compare import (  # noqa: F401  (load_measurement re-exported)
-    add_measurement_options, load_checked, load_measurement)
+    add_measurement_options, limiting_json, load_checked, load_measurement)
 from stewart_emulator.cli.integrity import truncation_json
 from stewart_emulator.cli.paths import write_json
 
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     model = Model.load(args.model)
     host = host_model(args.host)
-    meas, cuts, notes = load_checked(args, args.bag)
+    meas, cuts, notes, limits = load_checked(args, args.bag)
     d = diagnose(meas, model, host=host)
     print(d.summary(), file=sys.stderr)
     doc = d.to_json()
@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     doc["estimator_choices"] = meas.estimator_choices()
     doc["truncated"] = ([truncation_json(c) for c in cuts] if len(cuts) > 1
                         else truncation_json(cuts[0]))
+    doc["limited"] = limiting_json(limits)
     write_json(doc, args.json)
     if args.write_model:
         new = d.applied_model()
