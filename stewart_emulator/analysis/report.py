@@ -340,8 +340,10 @@ def headline(doc: dict) -> list[str]:
     return out
 
 
-def write_report(res: AnalysisResult, out_dir: str | Path) -> Path:
-    """One self-contained HTML page for an :class:`AnalysisResult`."""
+def write_report(res: AnalysisResult, out_dir: str | Path, notes: Sequence[str] = ()) -> Path:
+    """One self-contained HTML page for an :class:`AnalysisResult`; ``notes`` (warnings of
+    the command's) come first."""
+    extra = list(notes)
     fits = [{"fit": k, **{kk: vv for kk, vv in v.to_dict().items()
                           if not isinstance(vv, dict)}} for k, v in res.fits.items()]
     tables = [lines_table(res.df)] + [html_table([f], "fit") for f in fits]
@@ -363,4 +365,5 @@ def write_report(res: AnalysisResult, out_dir: str | Path) -> Path:
         figs["nichols"] = res.plot_nichols()
         c = res.criterion
         notes.append(f"criterion {c.criterion.name}: {c.criterion.source}")
-    return write_html(out_dir, res.title, figs, tables, notes, lead=headline(res.to_json()))
+    return write_html(out_dir, res.title, figs, tables, extra + notes,
+                      lead=headline(res.to_json()))

@@ -100,17 +100,31 @@ def run(args: argparse.Namespace) -> int:
                                                args.dof)
     announce(truncation, args.strict)
     inp, out, dof, d_in, d_out, meta = signals
+    limiting = limiting_announced(args.bag, meta["input_topic"])
     res = run_analysis(inp, out, dof, d_in, d_out, fb_hz=args.fb_hz, model=model,
                        criterion=crit, meta=meta, period_s=args.period_s,
                        skip_periods=args.skip_periods, estimator=args.estimator,
                        title=f"{dof}: {meta['output_topic']} over {meta['input_topic']}")
     doc = res.to_json()
+    doc["limited"] = None if limiting is None else limiting.to_json()
     print_summary(doc)
     write_json(doc, args.json)
     if args.report:
-        path = write_report(res, args.report)
+        path = write_report(res, args.report, notes=[
+            f"Warning: {limiting.text()}"] if limiting and limiting.limited_ticks else [])
         print(f"report {path}", file=sys.stderr)
     return 0
+
+
+def limiting_announced(bag, setpoint_topic: str):
+    """The bag's :class:`~stewart_emulator.io.limiting.Limiting` over ``setpoint_topic``
+    (None: no emulator diagnostics in it), its warning printed when the emulator limited."""
+    from stewart_emulator.io.limiting import recording_limiting
+
+    lim = recording_limiting(bag, setpoint_topic)
+    if lim is not None and lim.limited_ticks > 0:
+        print(f"warning: {lim.text()}", file=sys.stderr)
+    return lim
 
 
 def print_summary(doc: dict) -> None:

@@ -1,6 +1,6 @@
 """A recording whose motion the emulator's limits held back says so (the flight through
 ``mpi_table1`` that clipped 6166 of 14163 ticks was diagnosed as a 24 Hz resonance, without
-a word): ``compare`` and ``diagnose`` read the emulator's counters from the bag's
+a word): ``analyse``, ``compare`` and ``diagnose`` read the emulator's counters from the bag's
 ``/diagnostics`` over the signal and warn, in one line on stderr, in the JSON
 (``"limited"``) and in the report's notes.
 
@@ -72,3 +72,10 @@ def test_a_limited_recording_says_so_and_a_free_one_does_not(tmp_path, capsys):
         else:
             assert doc["limited"]["limited_ticks"] == 0
             assert "motion limits" not in err and "motion limits" not in page
+        # the describing function of such a recording is the limiter's too: analyse says so
+        assert main(["analyse", str(res.bag), "--json", str(out), "--report",
+                     str(tmp_path / f"{name}_analysis")]) == 0
+        err, doc = capsys.readouterr().err, json.loads(out.read_text())
+        page = html.unescape((tmp_path / f"{name}_analysis" / "index.html").read_text())
+        assert doc["limited"]["limited_ticks"] == (total if name == "big" else 0)
+        assert (said in err and said in page) == (name == "big"), err
