@@ -57,16 +57,14 @@ def load_checked(args, bags):
     the estimator choices; and per bag its :class:`~stewart_emulator.io.limiting.Limiting`
     (None: no emulator diagnostics in it), a bag whose motion was limited announced too.
     """
-    from stewart_emulator.io.limiting import recording_limiting
+    from stewart_emulator.cli.analyse import limiting_announced
     from stewart_emulator.io.measurement import load_measurement_checked
 
     meas, cuts = load_measurement_checked(bags, args.input_topic, args.output_topic, args.dof,
                                           args.period_s, args.sensor_model, args.estimator,
                                           strict=args.strict, on_truncation=announce)
-    limits = [recording_limiting(b, args.input_topic or "/stewart/setpoint") for b in bags]
+    limits = [limiting_announced(b, args.input_topic or "/stewart/setpoint") for b in bags]
     limited = [lim.text() for lim in limits if lim is not None and lim.limited_ticks > 0]
-    for line in limited:
-        print(f"warning: {line}", file=sys.stderr)
     choices = [f"{c['run']}: estimator {c['estimator']} ({c['requested']}): {c['reason']}"
                for c in meas.estimator_choices()]
     for line in choices:

@@ -15,15 +15,13 @@ from pathlib import Path
 from stewart_emulator.errors import BagFormatError, ConfigError
 from stewart_emulator.io.bag import list_topics, read_topics
 from stewart_emulator.io.key_values import read_flight_data, read_key_values
+from stewart_emulator.io.limiting import DIAGNOSTICS_TOPIC, REPORT_SLACK_S
 
 VEHICLE_TOPIC = "/vehicle/imu"
 CABIN_TOPIC = "/stewart/imu/data"
 POSE_TOPIC = "/stewart/platform/pose"
 SETPOINT_TOPIC = "/stewart/setpoint"
 FLIGHT_TOPIC = "/vehicle/flight"
-DIAGNOSTICS_TOPIC = "/diagnostics"
-#: The diagnostics' period (s) and the slack taken after the window's end.
-REPORT_SLACK_S = 1.5
 
 
 def _node_status(series: dict, node: str):

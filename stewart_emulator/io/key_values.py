@@ -61,12 +61,19 @@ def _is_number(text) -> bool:
 def read_key_values(path: str | Path, topic: str) -> dict[str, KeyValueSeries]:
     """Every status of a DiagnosticArray topic, per status name; BagFormatError when the
     topic is missing or of another type."""
-    from stewart_emulator.io.bag import _typestore, read_raw
+    from stewart_emulator.io.bag import read_raw
 
     raws = read_raw(path, [topic])
     if topic not in raws:
         raise BagFormatError(f"bag {path} has no topic {topic}")
-    raw = raws[topic]
+    return key_values_from_raw(raws[topic], topic)
+
+
+def key_values_from_raw(raw, topic: str) -> dict[str, KeyValueSeries]:
+    """:func:`read_key_values` of a topic already read (a :class:`~stewart_emulator.io.raw.
+    RawTopic`, with other topics of the same bag)."""
+    from stewart_emulator.io.bag import _typestore
+
     if raw.msgtype != DIAGNOSTIC_ARRAY or raw.ros1 is not None:
         raise BagFormatError(f"topic {topic} has type {raw.msgtype}, not {DIAGNOSTIC_ARRAY}")
     store = _typestore()

@@ -83,14 +83,15 @@ def recording_limiting(bag: str | Path, setpoint_topic: str = "/stewart/setpoint
                        ) -> Limiting | None:
     """:class:`Limiting` over the window of ``setpoint_topic`` in ``bag``; None when the bag
     holds no emulator status on ``/diagnostics`` or no setpoints."""
-    from stewart_emulator.io.bag import list_topics, read_raw
-    from stewart_emulator.io.key_values import read_key_values
+    from stewart_emulator.io.bag import read_raw
+    from stewart_emulator.io.key_values import key_values_from_raw
 
-    topics = list_topics(bag)
-    if DIAGNOSTICS_TOPIC not in topics or setpoint_topic not in topics:
+    raws = read_raw(bag, [DIAGNOSTICS_TOPIC, setpoint_topic])  # the bag read once for both
+    if DIAGNOSTICS_TOPIC not in raws or setpoint_topic not in raws:
         return None
-    status = emulator_status(read_key_values(bag, DIAGNOSTICS_TOPIC), setpoint_topic)
-    stamps = read_raw(bag, [setpoint_topic])[setpoint_topic].log_ns
+    status = emulator_status(key_values_from_raw(raws[DIAGNOSTICS_TOPIC], DIAGNOSTICS_TOPIC),
+                             setpoint_topic)
+    stamps = raws[setpoint_topic].log_ns
     if status is None or not stamps:
         return None
     t0, t1 = stamp_ns_to_s(min(stamps)), stamp_ns_to_s(max(stamps))
