@@ -36,7 +36,7 @@ setup(
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy", "scipy", "numba", "pyyaml", "matplotlib", "mcap",
                       "lz4", "zstandard", "rosbags", "pandas", "pyarrow", "h5py",
-                      "dask[distributed]", *ROS_WHEELS],
+                      "dask[distributed]", "threadpoolctl", *ROS_WHEELS],
     # "test": pytest, and colcon with ament_index_python for the workspace test
     # (test/test_workspace.py builds the package with colcon and runs it via the ament index)
     extras_require={"test": ["pytest", "pytest-xdist", "pytest-rerunfailures", "colcon-core",

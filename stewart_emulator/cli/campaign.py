@@ -221,11 +221,18 @@ def _identify(recording: str) -> tuple[str, int | None, str]:
 
 
 class _Serial:
-    """In-process execution with the interface the campaign uses of its workers."""
+    """In-process execution with the interface the campaign uses of its workers, on one BLAS
+    thread as a worker has (:data:`WORKER_ENV`, Dask's too): the same rows to the last digit
+    wherever they were computed -- the thread count changes how OpenBLAS splits a long
+    product (a period's projection onto its lines), and so its rounding, which the fits carry
+    into the 15th digit of a verdict's parameters."""
 
     def run(self, jobs, on_done) -> None:
-        for i, args in jobs:
-            on_done(i, _timed(*args))
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1):
+            for i, args in jobs:
+                on_done(i, _timed(*args))
 
     def close(self) -> None:
         pass
