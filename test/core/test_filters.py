@@ -23,6 +23,30 @@ def test_lfilter_is_scipys(order):
     assert np.allclose(filters.lfilter(b, a, x[:, 0]), want[:, 0], rtol=0, atol=1e-12)
 
 
+def test_lfilter_holds_slow_poles_and_a_sixth_order_filter_over_a_long_record():
+    """Direct form I (a banded triangular solve) against scipy's direct form II transposed:
+    the same to rounding, which a recursion accumulates with its poles' closeness to 1 -- a
+    double pole at 0.5 Hz on a 1 kHz grid (a block of the model is of order 1-4) over 80 s of
+    a random walk (measured 8e-13 of the peak), and a 6th-order Chebyshev filter (5e-13);
+    1e-11 allowed."""
+    p = np.exp(-2 * np.pi * 0.5 / 1000.0)
+    x = np.cumsum(np.random.default_rng(3).normal(size=(80_000, 2)), axis=0)
+    for b, a in ((np.array([(1 - p) ** 2]), np.poly([p, p])), signal.cheby1(6, 1.0, 0.2)):
+        want = signal.lfilter(b, a, x, axis=0)
+        err = np.max(np.abs(filters.lfilter(b, a, x) - want))
+        assert err <= 1e-11 * np.max(np.abs(want))
+
+
+def test_lfilter_of_a_pure_gain_and_of_an_fir():
+    x = np.random.default_rng(2).normal(size=(400, 2))
+    assert np.array_equal(filters.lfilter([2.0], [4.0], x), 0.5 * x)
+    b = np.array([0.25, 0.5, 0.25])
+    assert np.allclose(filters.lfilter(b, [1.0, 0.0, 0.0], x), signal.lfilter(b, [1.0], x, axis=0),
+                       rtol=0, atol=1e-15)
+    assert filters.lfilter(b, [1.0, -0.5], np.zeros((0, 2))).shape == (0, 2)
+    assert filters.lfilter(b, [1.0, -0.5], np.ones(1)).shape == (1,)
+
+
 def test_lfilter_pads_a_shorter_numerator():
     b, a = np.array([0.3]), np.array([1.0, -0.5, 0.1])
     x = np.random.default_rng(1).normal(size=500)
@@ -60,3 +84,20 @@ def test_find_peaks_is_scipys_with_flat_peaks():
     assert np.array_equal(got, want)
     assert filters.find_peaks(np.array([1.0, 2.0]), 0.0).size == 0
 
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_find_peaks_is_scipys_on_plateaus_everywhere(seed):
+    """Samples of four levels: runs of equal samples of every length, at both ends too, and
+    NaNs (equal to nothing, never a peak nor beside one)."""
+    rng = np.random.default_rng(seed)
+    x = rng.integers(0, 4, size=3000).astype(float)
+    x = np.repeat(x, rng.integers(1, 5, size=x.size))  # plateaus of 1-4 samples
+    x[rng.integers(0, x.size, size=20)] = np.nan
+    for thr in (-1.0, 2.0):
+        want = signal.find_peaks(x, height=thr)[0]
+        assert np.array_equal(filters.find_peaks(x, thr), want)
+    assert want.size > 100
+    for tiny in ([1.0, 2.0, 1.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0], [2.0]):
+        t = np.array(tiny)
+        assert np.array_equal(filters.find_peaks(t, 0.0), signal.find_peaks(t, height=0.0)[0])

@@ -190,20 +190,21 @@ def test_a_numba_that_cannot_run_turns_the_compiled_paths_off_with_a_warning():
     broken = _fresh_python("""
 import sys, warnings
 import numpy as np
-from scipy import signal
-from stewart_emulator.core import filters
-from stewart_emulator.core.effects import jit
+from stewart_emulator.core.effects import jit, rate_limit
 assert jit.COMPILED
 sys.modules['numba'] = None  # import numba now raises ImportError
-x = np.random.default_rng(1).standard_normal((400, 2))
-b, a = [0.2, 0.1], [1.0, -0.6]
+rng = np.random.default_rng(1)
+pos = np.cumsum(rng.standard_normal(400)) * 1e-3
+vel, acc = np.gradient(pos, 1e-3), np.zeros(400)
 with warnings.catch_warnings(record=True) as seen:
     warnings.simplefilter('always')
-    first = filters.lfilter(b, a, x)
+    first = rate_limit._rate_limit_column(pos, vel, acc, 1e-3, 0.5)
 assert any('cannot be imported' in str(w.message) for w in seen), seen
 assert jit.COMPILED is False
-want = signal.lfilter(b, a, x, axis=0)
-assert np.allclose(first, want, rtol=0, atol=1e-12)
-assert np.allclose(filters.lfilter(b, a, x), want, rtol=0, atol=1e-12)
+state = rate_limit.RateLimitState(0.5, 1e-3, pos[:1])
+want = np.array([state.step(pos[i:i + 1], vel[i:i + 1], acc[i:i + 1])[0][0]
+                 for i in range(400)])
+assert np.allclose(first[0], want, rtol=0, atol=1e-15)
+assert np.any(np.abs(first[0] - pos) > 1e-6)  # the limit was active
 """)
     assert broken.returncode == 0, broken.stderr
