@@ -21,22 +21,12 @@ from typing import Sequence
 from stewart_emulator.analysis.campaign import (PARAMS, PROVENANCE_COLUMNS,
                                                 REFERENCE_DEFINITION, RecordingResult, Trends,
                                                 date_text)
+from stewart_emulator.analysis.page import pyplot
 
 #: Version of the drawing (part of the report's key: a change redraws an unchanged campaign).
 REPORT_VERSION = 2
 #: Beside ``index.html``: the key of what it was written from (:func:`report_key`).
 KEY_FILE = "inputs.sha256"
-
-
-def _plt():
-    """pyplot on the Agg backend, imported on first drawing (the summary lines and a report
-    that is already up to date need none of it)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _html_table(rows: Sequence[dict], caption: str) -> str:
@@ -61,7 +51,7 @@ def plot_trend(results: Sequence[RecordingResult], trends: Trends, param: str):
     what, unit, scale = PARAMS[param]
     ref = trends.references[param]
     xs, dated = _x(results, trends)
-    fig, ax = _plt().subplots(figsize=(9, 3.6))
+    fig, ax = pyplot().subplots(figsize=(9, 3.6))
     ax.axhspan(scale * ref.lo, scale * ref.hi, color="tab:green", alpha=0.18,
                label=f"reference ({ref.n} recordings pooled)")
     ax.axhline(scale * ref.value, color="tab:green", lw=0.8)
@@ -232,7 +222,7 @@ def trend_png(results: Sequence[RecordingResult], trends: Trends, param: str) ->
     try:
         return png_bytes(fig)
     finally:
-        _plt().close(fig)
+        pyplot().close(fig)
 
 
 def write_campaign_report(results: Sequence[RecordingResult], trends: Trends,

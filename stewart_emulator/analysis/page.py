@@ -17,6 +17,19 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 #: Resolution of a report's figures (dots per inch).
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend, imported on the first figure: work that
+    draws nothing (a campaign's per-recording analysis, ``--json`` only, a report already up
+    to date) does not pay its 0.3 s import.  Here, in a module that imports nothing of the
+    analysis, so that the campaign's command can import it early without scipy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 PNG_DPI = 110
 
 

@@ -27,20 +27,9 @@ from stewart_emulator.analysis.describing import (
     describing_function_to_json, domain_order, estimate_describing_function)
 from stewart_emulator.analysis.fits import (
     fit_delay_given_fb, fit_fb_and_delay, fit_first_order_delay)
+from stewart_emulator.analysis.page import pyplot  # noqa: F401  (re-exported)
 from stewart_emulator.analysis.types import DescribingFunction
 from stewart_emulator.core.dofs import position_unit
-
-
-def pyplot():
-    """``matplotlib.pyplot`` on the Agg backend, imported on the first figure: an analysis
-    that draws nothing (a campaign's per-recording work, ``--json`` only) does not pay its
-    0.3 s import."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def __getattr__(name: str):

@@ -105,7 +105,7 @@ def warm_for_outputs() -> None:
     last recording, by this process (the workers never import either)."""
     import pandas  # noqa: F401  (imported for the table's writer)
 
-    from stewart_emulator.analysis.report import pyplot
+    from stewart_emulator.analysis.page import pyplot
 
     pyplot()
 
@@ -122,11 +122,14 @@ def _timed(recording: str, *args) -> dict:
 
 
 #: What a worker imports to analyse a recording: imported once, into the fork server the
-#: local workers are forked from (numba too: the kernels import it only on their first call,
-#: :mod:`~stewart_emulator.core.effects.jit`).  Not matplotlib nor pandas, which only the
-#: report and the table need (0.4 s and 0.3 s on the start's critical path): this process
-#: writes those (:func:`warm_for_outputs`).
-WORKER_MODULES = ("numba", "stewart_emulator.cli.campaign", "stewart_emulator.analysis.campaign",
+#: local workers are forked from.  Not matplotlib nor pandas, which only the report and the
+#: table need (0.4 s and 0.3 s on the start's critical path): this process writes those
+#: (:func:`warm_for_outputs`).  Nor numba: the analysis of a linear model runs no compiled
+#: kernel (the period finder's peaks are numpy's), and numba's import was 0.2 s of the
+#: server's 0.65 s before the first fork, with another 0.2 s in each worker's first
+#: recording setting up its compiler; a worker whose diagnosis simulates a nonlinear
+#: candidate imports it at the kernel's first call (:mod:`~stewart_emulator.core.effects.jit`).
+WORKER_MODULES = ("stewart_emulator.cli.campaign", "stewart_emulator.analysis.campaign",
                   "stewart_emulator.analysis.report", "stewart_emulator.analysis.diagnosis",
                   "stewart_emulator.analysis.diagnosis.experiment",
                   "stewart_emulator.analysis.spectral", "stewart_emulator.cli.analyse",

@@ -320,8 +320,8 @@ def test_the_fork_servers_preload_is_what_a_recording_needs(checks, tmp_path):
     """In a fresh process with :data:`WORKER_MODULES` imported (the fork server's preload),
     analysing a recording -- one with a delay and a mode, so that the diagnosis fits its
     candidates -- imports no module of the package nor of scipy more: none is left to a
-    worker's first recording (numba's compiler modules are, loaded by the first kernel call
-    with the kernel's machine code from its cache)."""
+    worker's first recording.  Nor numba: a linear model's analysis runs no compiled kernel
+    (numba and its compiler's set-up were 0.4 s of each worker's start)."""
     import subprocess
     import sys
 
@@ -338,7 +338,8 @@ model = Model.load({str(d / "site" / "nominal.yaml")!r}).to_dict()
 doc = process_recording({str(bags[MODE_DAY])!r}, model, CampaignOptions().key())
 new = sorted(m for m in set(sys.modules) - before
              if m.split(".")[0] in ("stewart_emulator", "scipy"))
-print(json.dumps({{"new": new, "verdict": doc.get("verdict"), "error": doc.get("error")}}))
+print(json.dumps({{"new": new, "verdict": doc.get("verdict"), "error": doc.get("error"),
+                  "numba": "numba" in sys.modules}}))
 """
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          check=True, cwd=tmp_path)
@@ -346,6 +347,7 @@ print(json.dumps({{"new": new, "verdict": doc.get("verdict"), "error": doc.get("
     assert got["error"] in (None, ""), got
     assert "resonance" in got["verdict"], got  # the candidates were fitted
     assert got["new"] == [], got["new"]
+    assert not got["numba"]
 
 
 def test_loading_a_model_imports_no_scipy():
