@@ -21,6 +21,7 @@ A bag that cannot be read raises :class:`~stewart_emulator.errors.BagFormatError
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from dataclasses import dataclass
@@ -377,9 +378,30 @@ class BagSeries:
     truncation: object = None
 
 
+#: Inside :func:`reading_once` (per thread): the topics always read, and per bag what was
+#: read (topics asked for -> :class:`BagRead`).
+_ONCE = threading.local()
+
+
+@contextlib.contextmanager
+def reading_once(also: Iterable[str] = ()):
+    """Inside, each bag's files are read once: the first read of a bag takes the topics asked
+    for and ``also``, and a later read of topics among those is served from it (a campaign's
+    worker read each recording three times -- ``analyse``'s signals, ``diagnose``'s
+    measurement, the emulator's counters on ``/diagnostics`` -- each a whole scan of the
+    files).  What is read is kept only until the block ends, and only in this thread."""
+    saved = getattr(_ONCE, "state", None)
+    _ONCE.state = (frozenset(also), {})
+    try:
+        yield
+    finally:
+        _ONCE.state = saved
+
+
 def read_checked(path: str | Path, topics: Iterable[str] | None = None) -> BagRead:
     """Raw payloads per topic from any bag, every file read to its last whole message, and
-    which files end early (``topics``: which to keep, None: all).
+    which files end early (``topics``: which to keep, None: all); inside
+    :func:`reading_once`, from the bag's first read when it holds them.
 
     Raises
     ------
@@ -387,6 +409,20 @@ def read_checked(path: str | Path, topics: Iterable[str] | None = None) -> BagRe
         The bag cannot be read (see :func:`~stewart_emulator.io.source.open_source`), or a
         file holds no readable message at all.
     """
+    state = getattr(_ONCE, "state", None)
+    if state is None or topics is None:
+        return _read_checked(path, topics)
+    also, reads = state
+    wanted = set(topics)
+    key = str(Path(path).resolve())
+    hit = reads.get(key)
+    if hit is None or not wanted <= hit[0]:
+        asked = wanted | also | (hit[0] if hit is not None else set())
+        hit = reads[key] = (asked, _read_checked(path, asked))
+    return BagRead({t: r for t, r in hit[1].raws.items() if t in wanted}, hit[1].truncation)
+
+
+def _read_checked(path: str | Path, topics: Iterable[str] | None) -> BagRead:
     from stewart_emulator.io.truncation import make_truncation
 
     src = open_source(path)

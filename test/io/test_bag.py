@@ -85,3 +85,34 @@ def test_shipped_schemas_match_jazzy_definitions():
     for t in (POSE, IMU, "geometry_msgs/msg/TwistStamped", "geometry_msgs/msg/AccelStamped",
               "diagnostic_msgs/msg/DiagnosticArray"):
         assert schema_text(t) == ts.generate_msgdef(t, ros_version=2)[0]
+
+
+def test_reading_once_reads_the_files_once_and_keeps_nothing_after(tmp_path, monkeypatch):
+    """Inside ``reading_once(also=...)`` the first read of a bag takes its topics and
+    ``also``; reads of topics among those come from it, the same payloads a fresh read
+    gives; a topic outside them reads the files again (with all of them); after the block,
+    every read is a fresh one."""
+    from stewart_emulator.io import bag
+
+    stamps, _, _ = make_bag(tmp_path / "b")
+    scans = []
+    real = bag._read_mcap_files
+    monkeypatch.setattr(bag, "_read_mcap_files",
+                        lambda src, wanted: scans.append(wanted) or real(src, wanted))
+    fresh = bag.read_raw(tmp_path / "b", ["/p", "/i"])
+    assert len(scans) == 1
+    with bag.reading_once(also=["/i"]):
+        first = bag.read_checked(tmp_path / "b", ["/p"])
+        assert set(first.raws) == {"/p"} and scans[-1] == {"/p", "/i"}
+        again = bag.read_raw(tmp_path / "b", ["/i", "/p"])
+        sub = bag.read_series(tmp_path / "b", ["/i"]).series["/i"]
+        assert len(scans) == 2  # served from the first read
+        for t in ("/p", "/i"):
+            assert again[t].data == fresh[t].data and again[t].log_ns == fresh[t].log_ns
+        assert len(sub) == len(stamps)
+        bag.read_raw(tmp_path / "b", ["/p", "/missing"])  # not among them: read again
+        assert len(scans) == 3 and scans[-1] == {"/p", "/i", "/missing"}
+        bag.read_raw(tmp_path / "b", ["/missing"])
+        assert len(scans) == 3
+    bag.read_raw(tmp_path / "b", ["/p"])
+    assert len(scans) == 4 and scans[-1] == {"/p"}
