@@ -38,7 +38,7 @@ PARAMS = {
 #: Two-sided 95 % normal quantile (the reference interval).
 Z95 = 1.959963984540054
 #: Version of the per-recording result (part of the cache key: a change recomputes).
-RESULT_VERSION = 1
+RESULT_VERSION = 2
 #: Where an imported recording came from (``bag import``'s record in the bag's metadata,
 #: :func:`stewart_emulator.io.recordings.provenance`): table column -> what it holds ('' for
 #: a bag that was recorded, not imported).
@@ -111,6 +111,11 @@ class RecordingResult:
     n_periods, noise_ratio : of the describing function.
     provenance : where an imported bag came from (:data:`PROVENANCE_COLUMNS` -> text); read
         from the bag beside its date, empty for a recorded one.
+    limited_ticks, limited_of, limited_reasons : the emulator's motion limits over the
+        recording's signal, from its counters in the bag's ``/diagnostics``
+        (``io/limiting.py``): the ticks its limiter held the motion back on, of how many, and
+        per reason; None, None, {} for a bag without them (an imported log).  On a limited
+        recording the fits and the diagnosis describe the clipping too.
     """
 
     recording: str
@@ -131,10 +136,27 @@ class RecordingResult:
     n_periods: int = 0
     noise_ratio: float = math.nan
     provenance: dict = field(default_factory=dict)
+    limited_ticks: int | None = None
+    limited_of: int | None = None
+    limited_reasons: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def limited(self) -> bool:
+        """The emulator's limits held this recording's motion back on some tick."""
+        return bool(self.limited_ticks)
+
+    def limited_text(self) -> str:
+        """``318 of 500 ticks (63.6 %: acc 16, rejoin 274)``; '' when not limited."""
+        if not self.limited:
+            return ""
+        of = (f" of {self.limited_of} ticks ({100 * self.limited_ticks / self.limited_of:.1f} %"
+              if self.limited_of else " ticks (")
+        why = ", ".join(f"{k} {v}" for k, v in sorted(self.limited_reasons.items()))
+        return f"{self.limited_ticks}{of}" + (f": {why})" if why else ")")
 
     def to_json(self) -> dict:
         d = asdict(self)
@@ -168,7 +190,10 @@ class RecordingResult:
                   "baseline_reduced_chi2": self.baseline_reduced_chi2,
                   "explained": bool(self.explained), "n_periods": int(self.n_periods),
                   "noise_ratio": self.noise_ratio, "statement": self.statement,
-                  "content_hash": self.content_hash})
+                  "content_hash": self.content_hash,
+                  "limited_ticks": self.limited_ticks, "limited_of": self.limited_of,
+                  "limited_reasons": " ".join(f"{k}={v}" for k, v in
+                                              sorted(self.limited_reasons.items()))})
         r.update({c: str(self.provenance.get(c, "")) for c in PROVENANCE_COLUMNS})
         return r
 
@@ -251,7 +276,8 @@ def verdict_of(diag) -> tuple[str, tuple[str, ...], dict]:
 
 def analyse_recording(recording: str, name: str, signals: tuple, measurement, model,
                       options: CampaignOptions, content_hash: str = "",
-                      start_ns: int | None = None) -> RecordingResult:
+                      start_ns: int | None = None,
+                      limiting: dict | None = None) -> RecordingResult:
     """Analyse and diagnose one loaded recording, as ``analyse`` and ``diagnose`` do.
 
     Parameters
@@ -263,6 +289,8 @@ def analyse_recording(recording: str, name: str, signals: tuple, measurement, mo
         ``diagnose`` loads it (``cli.compare.load_measurement``).
     model : the :class:`~stewart_emulator.core.model.Model` the recordings are judged against.
     options : the campaign's options (period, sensor model).
+    limiting : the emulator's limiting over the signal, as ``io.limiting.Limiting.to_json``
+        (None: the bag holds no emulator counters).
 
     Raises
     ------
@@ -281,7 +309,10 @@ def analyse_recording(recording: str, name: str, signals: tuple, measurement, mo
         recording, name, content_hash, start_ns, "ok", "", dof, estimates_of(res.fits),
         verdict, effects, vparams, diag.statement(), float(diag.baseline_error),
         float(diag.baseline_reduced_chi2), bool(diag.explained), int(res.df.n_periods),
-        float(res.df.noise_ratio))
+        float(res.df.noise_ratio),
+        **({} if limiting is None else {"limited_ticks": int(limiting["limited_ticks"]),
+                                        "limited_of": int(limiting["ticks"]),
+                                        "limited_reasons": dict(limiting["reasons"])}))
 
 
 # --- trends ----------------------------------------------------------------------------------

@@ -24,7 +24,7 @@ from stewart_emulator.analysis.campaign import (PARAMS, PROVENANCE_COLUMNS,
 from stewart_emulator.analysis.page import pyplot
 
 #: Version of the drawing (part of the report's key: a change redraws an unchanged campaign).
-REPORT_VERSION = 2
+REPORT_VERSION = 3
 #: Beside ``index.html``: the key of what it was written from (:func:`report_key`).
 KEY_FILE = "inputs.sha256"
 
@@ -105,7 +105,7 @@ def _fmt(x: float, scale: float) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{scale * x:.4g}"
 
 
-def flags_table(trends: Trends) -> str:
+def flags_table(trends: Trends, results: Sequence[RecordingResult] = ()) -> str:
     rows = []
     for p, ref in trends.references.items():
         _, unit, scale = PARAMS[p]
@@ -115,8 +115,8 @@ def flags_table(trends: Trends) -> str:
             "reference": f"{_fmt(ref.value, scale)} [{_fmt(ref.lo, scale)}, "
                          f"{_fmt(ref.hi, scale)}]",
             "pooled": f"{ref.n} (Birge ratio {ref.birge_ratio:.2f})",
-            "first recording outside": "none" if d is None else f"{d.recording} "
-                                                                f"({d.date_utc})",
+            "first recording outside": "none" if d is None else (
+                f"{d.recording} ({d.date_utc})" + _limited_mark(results, d.recording)),
             "its value [95 %]": "" if d is None else f"{_fmt(d.value, scale)} "
                                                     f"[{_fmt(d.lo, scale)}, {_fmt(d.hi, scale)}]",
             "the diagnosis there": "" if d is None else (d.verdict or "no verdict"),
@@ -147,6 +147,8 @@ def recordings_table(results: Sequence[RecordingResult], trends: Trends) -> str:
                 f"{_fmt(e.value, scale)} [{_fmt(e.lo, scale)}, {_fmt(e.hi, scale)}]"
                 + (" OUT" if out else ""))
         row["verdict"] = r.verdict or ("none" if r.ok else "")
+        row["motion limited"] = ("" if not r.ok else "no counters" if r.limited_ticks is None
+                                 else r.limited_text() or "no")
         rows.append(row)
     return _html_table(rows, "Recordings in date order")
 
@@ -160,14 +162,34 @@ def provenance_table(results: Sequence[RecordingResult], trends: Trends) -> str:
         return ""
     cols = ["recording", *PROVENANCE_COLUMNS]
     cell = "<td style=\"text-align:left;word-break:break-all\">{}</td>"
-    head = "".join(f"<th title=\"{html.escape(PROVENANCE_COLUMNS.get(c, c))}\">"
-                   f"{html.escape(c)}</th>" for c in cols)
+    head = "".join(f"<th style=\"overflow-wrap:anywhere\" "
+                   f"title=\"{html.escape(PROVENANCE_COLUMNS.get(c, c))}\">"
+                   f"{html.escape(c).replace('_', '_<wbr>')}</th>" for c in cols)
     body = "".join("<tr>" + "".join(cell.format(html.escape(str(
         r.name if c == "recording" else r.provenance.get(c, "")))) for c in cols) + "</tr>"
         for r in rows)
     return ("<table style=\"table-layout:fixed;width:100%\"><caption>Where the imported "
             "recordings came from (bag import's record in each bag's metadata)</caption>"
             f"<tr>{head}</tr>{body}</table>")
+
+
+def limited_line(results: Sequence[RecordingResult]) -> str:
+    """Which recordings the emulator's motion limits held back, in one line ('' if none): the
+    same words as ``analyse``/``compare``/``diagnose`` say of one bag (``io/limiting.py``)."""
+    hit = [r for r in results if r.ok and r.limited]
+    if not hit:
+        return ""
+    known = sum(r.ok and r.limited_ticks is not None for r in results)
+    return (f"limited: the emulator's motion limits held the motion back in {len(hit)} of "
+            f"{known} recording(s) with its counters: "
+            + "; ".join(f"{r.name} ({r.limited_text()})" for r in hit)
+            + ": there the setpoint -> motion path is the limiter's, not the model's, and what "
+              "is fitted to it describes the clipping too (record again inside the envelope)")
+
+
+def _limited_mark(results: Sequence[RecordingResult], name: str) -> str:
+    r = next((r for r in results if r.name == name), None)
+    return " (its motion limited: see 'limited')" if r is not None and r.limited else ""
 
 
 def summary_lines(results: Sequence[RecordingResult], trends: Trends) -> list[str]:
@@ -183,10 +205,12 @@ def summary_lines(results: Sequence[RecordingResult], trends: Trends) -> list[st
         else:
             out.append(f"{head}; first left by {d.recording} ({d.date_utc}): "
                        f"{_fmt(d.value, scale)} {unit}; the diagnosis named: "
-                       f"{d.verdict or 'nothing'}")
+                       f"{d.verdict or 'nothing'}" + _limited_mark(results, d.recording))
     for e in trends.events:
         out.append(f"diagnosis: {e.effect} first named by {e.recording} ({e.date_utc}): "
                    f"{e.verdict}")
+    if line := limited_line(results):
+        out.append(line)
     bad = [r for r in results if not r.ok]
     for r in bad:
         out.append(f"failed: {r.name}: {r.error}")
@@ -245,7 +269,10 @@ def write_campaign_report(results: Sequence[RecordingResult], trends: Trends,
              f"{sum(r.ok for r in results)} of {len(results)} recordings analysed; "
              "failed ones are dotted grey lines in the plots (when their date is known) and "
              "rows with their error."]
-    tables = [flags_table(trends), events_table(trends), recordings_table(results, trends)]
+    if line := limited_line(results):
+        notes.insert(0, line[0].upper() + line[1:])
+    tables = [flags_table(trends, results), events_table(trends),
+              recordings_table(results, trends)]
     key_file = out / KEY_FILE
     key_file.unlink(missing_ok=True)  # a page cut short by an error is never taken as current
     path = write_html(out, title, figs, tables + [provenance_table(results, trends)], notes)

@@ -75,27 +75,41 @@ def process_recording(recording: str, model_doc: dict, options: dict, content_ha
     """Analyse and diagnose one bag; the :class:`RecordingResult` as JSON, an error row when
     it cannot be analysed.  Runs on a worker (or in-process): everything it needs is in
     its arguments."""
-    from stewart_emulator.analysis.campaign import CampaignOptions, analyse_recording, failed
-    from stewart_emulator.cli.analyse import load_signals
-    from stewart_emulator.cli.compare import load_measurement
-    from stewart_emulator.core.model import Model
+    from stewart_emulator.analysis.campaign import CampaignOptions, failed
     from stewart_emulator.errors import StewartError
+    from stewart_emulator.io.bag import reading_once
+    from stewart_emulator.io.limiting import DIAGNOSTICS_TOPIC
 
     name = Path(recording).name or recording
     opts = CampaignOptions(**options)
     try:
-        model = Model.from_dict(model_doc)
-        signals = load_signals(recording, opts.input_topic, opts.output_topic, opts.dof)
-        meas = load_measurement([recording], opts.input_topic, opts.output_topic, opts.dof,
-                                opts.period_s, opts.sensor)
-        res = analyse_recording(recording, name, signals, meas, model, opts, content_hash,
-                                start_ns)
+        with reading_once(also=[DIAGNOSTICS_TOPIC]):  # the bag's files read once for all three
+            res = _analysed(recording, name, opts, model_doc, content_hash, start_ns)
     except StewartError as err:
         res = failed(recording, name, err, content_hash, start_ns)
     except Exception as err:  # noqa: BLE001  (a bug on one recording must not lose the rest)
         res = failed(recording, name, f"internal error: {type(err).__name__}: {err}",
                      content_hash, start_ns)
     return res.to_json()
+
+
+def _analysed(recording: str, name: str, opts, model_doc: dict, content_hash: str,
+              start_ns: int | None):
+    """The :class:`RecordingResult` of one bag: loaded as ``analyse`` and ``diagnose`` load
+    it, with the emulator's limiting over its signal (``io/limiting.py``)."""
+    from stewart_emulator.analysis.campaign import analyse_recording
+    from stewart_emulator.cli.analyse import load_signals
+    from stewart_emulator.cli.compare import load_measurement
+    from stewart_emulator.core.model import Model
+    from stewart_emulator.io.limiting import recording_limiting
+
+    model = Model.from_dict(model_doc)
+    signals = load_signals(recording, opts.input_topic, opts.output_topic, opts.dof)
+    meas = load_measurement([recording], opts.input_topic, opts.output_topic, opts.dof,
+                            opts.period_s, opts.sensor)
+    limiting = recording_limiting(recording, signals[5]["input_topic"])
+    return analyse_recording(recording, name, signals, meas, model, opts, content_hash,
+                             start_ns, None if limiting is None else limiting.to_json())
 
 
 def warm_for_outputs() -> None:
@@ -136,7 +150,8 @@ WORKER_MODULES = ("stewart_emulator.cli.campaign", "stewart_emulator.analysis.ca
                   "stewart_emulator.cli.compare", "stewart_emulator.io.bag",
                   "stewart_emulator.io.cdr", "stewart_emulator.io.mcap_scan",
                   "stewart_emulator.io.raw", "stewart_emulator.io.source",
-                  "stewart_emulator.io.truncation")
+                  "stewart_emulator.io.truncation", "stewart_emulator.io.limiting",
+                  "stewart_emulator.io.key_values")
 
 
 #: A local worker's environment: one thread per BLAS, as one task at a time per worker -- the
@@ -624,7 +639,8 @@ def write_table(results: list, order, out_dir: Path) -> tuple[Path, Path]:
     import pandas as pd
 
     frame = pd.DataFrame([results[i].row() for i in order])
-    frame["start_ns"] = frame["start_ns"].astype("Int64")
+    for col in ("start_ns", "limited_ticks", "limited_of"):  # whole numbers, or none
+        frame[col] = frame[col].astype("Int64")
     pq, csv = out_dir / "campaign.parquet", out_dir / "campaign.csv"
     frame.to_parquet(pq, index=False)
     frame.to_csv(csv, index=False)

@@ -90,6 +90,36 @@ def test_result_survives_its_json():
     assert row["date_utc"] == "1970-01-06T00:00:00Z" and row["delay_tau_s"] == 0.03
 
 
+def test_a_limited_recording_is_named_in_the_lines_the_row_and_its_departure():
+    """The emulator's limiting (``io/limiting.py``'s counters) rides with the row: its JSON,
+    the table's columns, the terminal's ``limited:`` line, and the mark on a departure found
+    on that recording; a recording without counters (an imported log) is not counted."""
+    from dataclasses import replace
+
+    from stewart_emulator.analysis.campaign_report import summary_lines
+
+    recs = [_rec("d0", 0, 0.0300), _rec("d1", 1, 0.0301), _rec("d2", 2, 0.0299),
+            _rec("d3", 3, 0.0400, effects=("delay",)), _rec("d4", 4, 0.0301)]
+    recs[3] = replace(recs[3], limited_ticks=318, limited_of=500,
+                      limited_reasons={"acc": 16, "rejoin": 274})
+    recs[:3] = [replace(r, limited_ticks=0, limited_of=500) for r in recs[:3]]
+    back = RecordingResult.from_json(recs[3].to_json())
+    assert back == recs[3] and back.limited and not recs[0].limited and not recs[4].limited
+    assert back.limited_text() == "318 of 500 ticks (63.6 %: acc 16, rejoin 274)"
+    row = back.row()
+    assert (row["limited_ticks"], row["limited_of"]) == (318, 500)
+    assert row["limited_reasons"] == "acc=16 rejoin=274"
+    assert recs[4].row()["limited_ticks"] is None  # no counters: unknown, not zero
+    lines = summary_lines(recs, trends(recs, k_reference=3))
+    said = [x for x in lines if x.startswith("limited: ")]
+    assert said == [said[0]] and "in 1 of 4 recording(s) with its counters: d3 (318 of 500" \
+        in said[0]
+    dep = next(x for x in lines if x.startswith("delay_tau_s"))
+    assert "first left by d3" in dep and dep.endswith("(its motion limited: see 'limited')")
+    free = [replace(r, limited_ticks=0, limited_of=500) for r in recs]
+    assert not any(x.startswith("limited") for x in summary_lines(free, trends(free, 3)))
+
+
 # --- the report: every row, provenance, the label inside its plot, redrawn only on a change ---
 
 
@@ -161,6 +191,10 @@ def test_the_report_holds_every_row_and_provenance_and_redraws_only_a_change(tmp
         assert f"<td>{r.name}</td>" in text
         for v in r.provenance.values():
             assert v in text
+    # the provenance's long column names break at their underscores (at 1100 px
+    # import_map_sha256 ran into the next header)
+    for name in PROV:
+        assert f"{name.replace('_', '_<wbr>')}</th>" in text, name
     pq, _ = write_table(recs, tr.order, tmp_path)
     table = pd.read_parquet(pq)
     table[list(PROV)] = table[list(PROV)].fillna("")

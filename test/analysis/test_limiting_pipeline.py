@@ -38,7 +38,7 @@ def _record(tmp_path, name, amplitude_m):
         "lead_s": 0.5, "tail_s": 0.5,
         "signals": [{"type": "step", "dof": "heave", "amplitude": amplitude_m,
                      "t_step_s": 1.0, "hold_s": 2.0, "rest_s": 2.0}]}))
-    res = run_scenario(load_scenario(path), tmp_path / name / "bag")
+    res = run_scenario(load_scenario(path), tmp_path / "bags" / name)  # the campaign's row name
     assert res.problems() == [], res.problems()
     return res
 
@@ -79,3 +79,25 @@ def test_a_limited_recording_says_so_and_a_free_one_does_not(tmp_path, capsys):
         page = html.unescape((tmp_path / f"{name}_analysis" / "index.html").read_text())
         assert doc["limited"]["limited_ticks"] == (total if name == "big" else 0)
         assert (said in err and said in page) == (name == "big"), err
+
+    # a campaign over both: the limited recording's row, line and report say so
+    capsys.readouterr()
+    out_dir, doc_path = tmp_path / "campaign", tmp_path / "campaign.json"
+    assert main(["campaign", str(big.bag), str(small.bag), "--model", str(model),
+                 "--workers", "1", "--out", str(out_dir), "--json", str(doc_path)]) == 0
+    err = capsys.readouterr().err
+    rows = {r["name"]: r for r in json.loads(doc_path.read_text())["recordings"]}
+    assert rows["big"]["status"] == "ok" and rows["small"]["status"] == "ok", rows
+    assert rows["big"]["limited_ticks"] == total and rows["small"]["limited_ticks"] == 0
+    assert rows["big"]["limited_of"] == lim.ticks and rows["big"]["limited_reasons"] == \
+        lim.reasons
+    line = next(x for x in err.splitlines() if x.startswith("limited: "))
+    assert "held the motion back in 1 of 2 recording(s)" in line and "big (" in line
+    assert "small" not in line
+    import pandas as pd
+
+    table = pd.read_csv(out_dir / "campaign.csv").set_index("recording")
+    assert table.loc["big", "limited_ticks"] == total and table.loc["small",
+                                                                    "limited_ticks"] == 0
+    page = html.unescape((out_dir / "report" / "index.html").read_text())
+    assert "held the motion back in 1 of 2 recording(s)" in page
