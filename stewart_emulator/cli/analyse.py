@@ -91,16 +91,19 @@ def run(args: argparse.Namespace) -> int:
     from stewart_emulator.analysis.report import run_analysis, write_report
     from stewart_emulator.core.model import Model
     from stewart_emulator.errors import ConfigError
+    from stewart_emulator.io.bag import reading_once
+    from stewart_emulator.io.limiting import DIAGNOSTICS_TOPIC
 
     if args.fb_hz is not None and not (args.fb_hz > 0 and math.isfinite(args.fb_hz)):
         raise ConfigError(f"--fb-hz must be a positive number, got {args.fb_hz}")
     model = Model.load(args.model) if args.model else None
     crit = load_criterion(args.criterion)
-    signals, truncation = load_signals_checked(args.bag, args.input_topic, args.output_topic,
-                                               args.dof)
-    announce(truncation, args.strict)
-    inp, out, dof, d_in, d_out, meta = signals
-    limiting = limiting_announced(args.bag, meta["input_topic"])
+    with reading_once(also=[DIAGNOSTICS_TOPIC]):  # the bag's files read once for both
+        signals, truncation = load_signals_checked(args.bag, args.input_topic,
+                                                   args.output_topic, args.dof)
+        announce(truncation, args.strict)
+        inp, out, dof, d_in, d_out, meta = signals
+        limiting = limiting_announced(args.bag, meta["input_topic"])
     res = run_analysis(inp, out, dof, d_in, d_out, fb_hz=args.fb_hz, model=model,
                        criterion=crit, meta=meta, period_s=args.period_s,
                        skip_periods=args.skip_periods, estimator=args.estimator,

@@ -385,11 +385,12 @@ _ONCE = threading.local()
 
 @contextlib.contextmanager
 def reading_once(also: Iterable[str] = ()):
-    """Inside, each bag's files are read once: the first read of a bag takes the topics asked
+    """Inside, a bag's files are read once: the first read of a bag takes the topics asked
     for and ``also``, and a later read of topics among those is served from it (a campaign's
     worker read each recording three times -- ``analyse``'s signals, ``diagnose``'s
     measurement, the emulator's counters on ``/diagnostics`` -- each a whole scan of the
-    files).  What is read is kept only until the block ends, and only in this thread."""
+    files).  One bag is kept, the last read (another bag's read replaces it: several bags
+    are never held at once), only until the block ends, and only in this thread."""
     saved = getattr(_ONCE, "state", None)
     _ONCE.state = (frozenset(also), {})
     try:
@@ -418,6 +419,7 @@ def read_checked(path: str | Path, topics: Iterable[str] | None = None) -> BagRe
     hit = reads.get(key)
     if hit is None or not wanted <= hit[0]:
         asked = wanted | also | (hit[0] if hit is not None else set())
+        reads.clear()  # the last bag only
         hit = reads[key] = (asked, _read_checked(path, asked))
     return BagRead({t: r for t, r in hit[1].raws.items() if t in wanted}, hit[1].truncation)
 

@@ -90,8 +90,8 @@ def test_shipped_schemas_match_jazzy_definitions():
 def test_reading_once_reads_the_files_once_and_keeps_nothing_after(tmp_path, monkeypatch):
     """Inside ``reading_once(also=...)`` the first read of a bag takes its topics and
     ``also``; reads of topics among those come from it, the same payloads a fresh read
-    gives; a topic outside them reads the files again (with all of them); after the block,
-    every read is a fresh one."""
+    gives; a topic outside them reads the files again (with all of them); another bag's read
+    replaces it; after the block, every read is a fresh one."""
     from stewart_emulator.io import bag
 
     stamps, _, _ = make_bag(tmp_path / "b")
@@ -114,5 +114,10 @@ def test_reading_once_reads_the_files_once_and_keeps_nothing_after(tmp_path, mon
         assert len(scans) == 3 and scans[-1] == {"/p", "/i", "/missing"}
         bag.read_raw(tmp_path / "b", ["/missing"])
         assert len(scans) == 3
+        make_bag(tmp_path / "c", n=50)  # another bag replaces it: one bag held at a time
+        assert len(bag.read_raw(tmp_path / "c", ["/p"])["/p"].data) == 50
+        bag.read_raw(tmp_path / "c", ["/i"])
+        bag.read_raw(tmp_path / "b", ["/p"])
+        assert len(scans) == 5 and scans[-1] == {"/p", "/i"}
     bag.read_raw(tmp_path / "b", ["/p"])
-    assert len(scans) == 4 and scans[-1] == {"/p"}
+    assert len(scans) == 6 and scans[-1] == {"/p"}
