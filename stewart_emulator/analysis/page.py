@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-#: Resolution of a report's figures (dots per inch).
+
 def pyplot():
     """``matplotlib.pyplot`` on the Agg backend, imported on the first figure: work that
     draws nothing (a campaign's per-recording analysis, ``--json`` only, a report already up
@@ -30,6 +30,7 @@ def pyplot():
     return plt
 
 
+#: Resolution of a report's figures (dots per inch).
 PNG_DPI = 110
 
 

@@ -332,27 +332,26 @@ def headline(doc: dict) -> list[str]:
 def write_report(res: AnalysisResult, out_dir: str | Path, notes: Sequence[str] = ()) -> Path:
     """One self-contained HTML page for an :class:`AnalysisResult`; ``notes`` (warnings of
     the command's) come first."""
-    extra = list(notes)
     fits = [{"fit": k, **{kk: vv for kk, vv in v.to_dict().items()
                           if not isinstance(vv, dict)}} for k, v in res.fits.items()]
     tables = [lines_table(res.df)] + [html_table([f], "fit") for f in fits]
     figs = {"bode": res.plot_bode()}
-    notes = [f"{k}: {v}" for k, v in res.meta.items() if k != "truncated"]
+    page_notes = [f"{k}: {v}" for k, v in res.meta.items() if k != "truncated"]
     choice = res.df.extra.get("estimator_choice")
     if choice:
-        notes.insert(0, f"estimator {choice['estimator']} ({choice['requested']}): "
-                        f"{choice['reason']}")
+        page_notes.insert(0, f"estimator {choice['estimator']} ({choice['requested']}): "
+                             f"{choice['reason']}")
     cut = res.meta.get("truncated")
     if cut:  # a bag cut off mid-record: said first (io/truncation.py)
-        notes.insert(0, f"Warning: {cut['text']}")
+        page_notes.insert(0, f"Warning: {cut['text']}")
     if res.df.extra.get("estimator", "lines") == "lines":
         figs["time_domain"] = res.plot_time()  # a periodic input's lines over its periods
     else:
         from stewart_emulator.analysis.spectral import estimator_note
-        notes.insert(0, estimator_note(res.df))
+        page_notes.insert(0, estimator_note(res.df))
     if res.criterion is not None:
         figs["nichols"] = res.plot_nichols()
         c = res.criterion
-        notes.append(f"criterion {c.criterion.name}: {c.criterion.source}")
-    return write_html(out_dir, res.title, figs, tables, extra + notes,
+        page_notes.append(f"criterion {c.criterion.name}: {c.criterion.source}")
+    return write_html(out_dir, res.title, figs, tables, [*notes, *page_notes],
                       lead=headline(res.to_json()))

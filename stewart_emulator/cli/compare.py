@@ -60,15 +60,14 @@ def load_checked(args, bags):
     from stewart_emulator.cli.analyse import limiting_announced
     from stewart_emulator.io.bag import reading_once
     from stewart_emulator.io.limiting import DIAGNOSTICS_TOPIC
-    from stewart_emulator.io.measurement import load_measurement_checked
+    from stewart_emulator.io.measurement import DEFAULT_INPUT, load_measurement_checked
 
     with reading_once(also=[DIAGNOSTICS_TOPIC]):  # one bag's files read once for both
         meas, cuts = load_measurement_checked(bags, args.input_topic, args.output_topic,
                                               args.dof, args.period_s, args.sensor_model,
                                               args.estimator, strict=args.strict,
                                               on_truncation=announce)
-        limits = [limiting_announced(b, args.input_topic or "/stewart/setpoint")
-                  for b in bags]
+        limits = [limiting_announced(b, args.input_topic or DEFAULT_INPUT) for b in bags]
     limited = [lim.text() for lim in limits if lim is not None and lim.limited_ticks > 0]
     choices = [f"{c['run']}: estimator {c['estimator']} ({c['requested']}): {c['reason']}"
                for c in meas.estimator_choices()]
